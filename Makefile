@@ -1,0 +1,30 @@
+# The README's two commands: `make run` and `make test`. Both create .venv on first use.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+PRESET ?= pointmaze-occupancy
+ARGS ?=
+
+.PHONY: run test lint docs bench clean
+
+$(BIN)/qdframe: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	touch $@
+
+run: $(BIN)/qdframe
+	$(BIN)/qdframe run $(PRESET) $(ARGS)
+
+test: $(BIN)/qdframe
+	$(BIN)/ruff check qdframe tests benchmarks plugins
+	$(BIN)/python -m pytest $(ARGS)
+
+docs: $(BIN)/qdframe
+	$(BIN)/mkdocs build --strict
+
+bench: $(BIN)/qdframe
+	$(BIN)/python benchmarks/generation_phases.py
+
+clean:
+	rm -rf $(VENV) site runs

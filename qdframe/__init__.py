@@ -1,0 +1,22 @@
+"""qdframe: typed, modular Quality-Diversity for reinforcement learning in JAX."""
+
+from .experiment import Experiment
+from .map_elites import MAPElites, QDState
+from .protocols import Archive, Descriptor, Emitter, Env, Scorer
+from .run import RunResult
+from .types import Layout, Rollout
+
+__all__ = [
+    "Archive",
+    "Descriptor",
+    "Emitter",
+    "Env",
+    "Experiment",
+    "Layout",
+    "MAPElites",
+    "QDState",
+    "Rollout",
+    "RunResult",
+    "Scorer",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,16 @@
+"""Archives (the `Archive` protocol)."""
+
+from ._base import IMPROVED, NEW_NICHE, NOT_ADDED, AbstractTessellatedArchive
+from .cvt import CVTArchive, CVTArchiveConfig
+from .grid import GridArchive, GridArchiveConfig
+
+__all__ = [
+    "IMPROVED",
+    "NEW_NICHE",
+    "NOT_ADDED",
+    "AbstractTessellatedArchive",
+    "CVTArchive",
+    "CVTArchiveConfig",
+    "GridArchive",
+    "GridArchiveConfig",
+]

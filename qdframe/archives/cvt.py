@@ -1,0 +1,72 @@
+"""The CVT archive: niches are the Voronoi cells of a fixed set of centroids."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import jax.numpy as jnp
+from jaxtyping import Array, Float, Int
+from pydantic import Field, PositiveInt, model_validator
+
+from ..config import ArchiveConfig
+from ..cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
+from ..protocols import Descriptor
+from ..types import Descriptors, Genotypes, Key
+from ._base import AbstractTessellatedArchive, empty_storage
+
+
+class CVTArchive(AbstractTessellatedArchive):
+    """A descriptor's niche is its nearest centroid (CVT-MAP-Elites)."""
+
+    centroids: Float[Array, "niche descriptor"]
+    fitness: Float[Array, " niche"]
+    descriptors: Float[Array, "niche descriptor"]
+    genotypes: Genotypes
+
+    def __init__(self, centroids: Float[Array, "niche descriptor"], genotype_example: Genotypes):
+        self.centroids = centroids
+        self.fitness, self.descriptors, self.genotypes = empty_storage(
+            centroids.shape[0], centroids.shape[1], genotype_example
+        )
+
+    def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
+        return nearest_centroid(descriptors, self.centroids)
+
+
+Generator = Literal["auto", "kmeans", "dirichlet"]
+
+
+class CVTArchiveConfig(ArchiveConfig):
+    """``centroids`` niches from a generator.
+
+    ``kmeans``: Lloyd's k-means over ``samples`` uniform points of the
+    descriptor's box (CVT-MAP-Elites); ``dirichlet``: Dirichlet(``alpha``)
+    samples on the simplex (for occupancy descriptors); ``auto`` picks
+    ``dirichlet`` for simplex descriptors and ``kmeans`` otherwise.
+    """
+
+    name: Literal["cvt"] = "cvt"
+    centroids: PositiveInt = 1001
+    generator: Generator = "auto"
+    samples: PositiveInt = 50_000
+    alpha: float = Field(default=1.0, gt=0.0)
+
+    @model_validator(mode="after")
+    def _enough_samples(self) -> CVTArchiveConfig:
+        if self.generator != "dirichlet" and self.samples < self.centroids:
+            raise ValueError(
+                f"samples ({self.samples}) must be at least centroids ({self.centroids}) for k-means"
+            )
+        return self
+
+    def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> CVTArchive:
+        generator = self.generator
+        if generator == "auto":
+            generator = "dirichlet" if descriptor.space == "simplex" else "kmeans"
+        if generator == "dirichlet":
+            centroids = dirichlet_centroids(self.centroids, descriptor.size, key=key, alpha=self.alpha)
+        else:
+            centroids = kmeans_centroids(
+                self.centroids, descriptor.lower, descriptor.upper, key=key, samples=self.samples
+            )
+        return CVTArchive(centroids, genotype_example)

@@ -1,0 +1,117 @@
+"""The ``qdframe`` command: ``run`` a config file or preset, ``list`` the registered components."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import ValidationError
+
+PRESETS = resources.files("qdframe") / "presets"
+
+
+def preset_names() -> list[str]:
+    """Names of the presets shipped with qdframe."""
+    return sorted(entry.name.removesuffix(".yaml") for entry in PRESETS.iterdir() if entry.name.endswith(".yaml"))
+
+
+def load_raw(config: str) -> dict[str, Any]:
+    """The unvalidated dict of a YAML/JSON file path or of a preset name."""
+    path = Path(config)
+    if path.is_file():
+        text = path.read_text()
+    elif config in preset_names():
+        text = (PRESETS / f"{config}.yaml").read_text()
+    else:
+        raise SystemExit(f"error: {config!r} is neither a file nor a preset; presets: {', '.join(preset_names())}")
+    raw = yaml.safe_load(text)
+    if not isinstance(raw, dict):
+        raise SystemExit(f"error: {config} must hold a mapping of Experiment fields, got {type(raw).__name__}")
+    return raw
+
+
+def apply_override(raw: dict[str, Any], assignment: str) -> None:
+    """Apply ``a.b.c=value`` to ``raw`` in place; the value is parsed as YAML (``50``, ``[64, 64]``)."""
+    dotted, sep, text = assignment.partition("=")
+    if not sep or not dotted:
+        raise SystemExit(f"error: --set expects path=value, got {assignment!r}")
+    *parents, leaf = dotted.split(".")
+    node = raw
+    for part in parents:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise SystemExit(f"error: --set {dotted}: {part!r} is not a section")
+        node = child
+    node[leaf] = yaml.safe_load(text)
+
+
+def format_validation_error(error: ValidationError) -> str:
+    """One line per problem: the field's dotted path and pydantic's message."""
+    lines = [f"invalid experiment ({error.error_count()} problem(s)):"]
+    for problem in error.errors():
+        where = ".".join(str(part) for part in problem["loc"]) or "(top level)"
+        lines.append(f"  {where}: {problem['msg']} (got {problem.get('input')!r})")
+    return "\n".join(lines)
+
+
+def command_run(arguments: argparse.Namespace) -> int:
+    from .experiment import Experiment
+
+    raw = load_raw(arguments.config)
+    for assignment in arguments.set:
+        apply_override(raw, assignment)
+    if arguments.out is not None:
+        raw["output_dir"] = arguments.out
+    raw.setdefault("output_dir", str(Path("runs") / Path(arguments.config).stem))
+    try:
+        experiment = Experiment.model_validate(raw)
+    except ValidationError as error:
+        print(format_validation_error(error), file=sys.stderr)
+        return 2
+    result = experiment.run(progress=not arguments.quiet)
+    print(f"best fitness {result.best_fitness:.2f}, coverage {100 * result.metrics['coverage'][-1]:.1f}%")
+    solved = result.solved_generation
+    print(f"solved at generation {solved}" if solved is not None else "not solved")
+    print(f"results in {result.output_dir}")
+    return 0
+
+
+def command_list(arguments: argparse.Namespace) -> int:
+    from .registry import GROUPS, components
+
+    for group in GROUPS:
+        print(f"{group}:")
+        for name, config in components(group).items():
+            summary = (config.__doc__ or "").strip().splitlines()
+            print(f"  {name:<16} {summary[0] if summary else ''}")
+    print("presets:")
+    for name in preset_names():
+        print(f"  {name}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    root = argparse.ArgumentParser(prog="qdframe", description=__doc__)
+    sub = root.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run an experiment from a YAML/JSON file or a preset")
+    run.add_argument("config", help="config file or preset name (see 'qdframe list')")
+    run.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="override a field, e.g. generations=50 or descriptor.bins=256 (repeatable)")
+    run.add_argument("--out", default=None, help="output directory (default: runs/<config name>)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(handler=command_run)
+    listing = sub.add_parser("list", help="list registered components and presets")
+    listing.set_defaults(handler=command_list)
+    return root
+
+
+def main(argv: list[str] | None = None) -> int:
+    arguments = parser().parse_args(argv)
+    return arguments.handler(arguments)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,19 @@
+"""Behaviour descriptors (the `Descriptor` protocol)."""
+
+from ._fixed import AbstractFixedDescriptor
+from .last_position import LastPosition, LastPositionConfig
+from .occupancy import Occupancy, OccupancyConfig
+from .random import RandomConfig, RandomNiche
+from .snapshots import Snapshots, SnapshotsConfig
+
+__all__ = [
+    "AbstractFixedDescriptor",
+    "LastPosition",
+    "LastPositionConfig",
+    "Occupancy",
+    "OccupancyConfig",
+    "RandomConfig",
+    "RandomNiche",
+    "Snapshots",
+    "SnapshotsConfig",
+]

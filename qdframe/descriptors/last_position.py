@@ -1,0 +1,56 @@
+"""The custom descriptor of navigation tasks: where the agent ended its episode."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ..config import DescriptorConfig
+from ..protocols import Env
+from ..types import Descriptors, Key, Rollout
+from ._fixed import AbstractFixedDescriptor
+
+
+class LastPosition(AbstractFixedDescriptor):
+    """The ``"position"`` extra at the last valid step, clipped to the task's bounds.
+
+    Averaged over a policy's repeats when it was rolled out several times.
+    """
+
+    low: Float[Array, " descriptor"]
+    high: Float[Array, " descriptor"]
+
+    @property
+    def size(self) -> int:
+        return self.low.shape[0]
+
+    @property
+    def space(self) -> Literal["box"]:
+        return "box"
+
+    @property
+    def lower(self) -> Float[Array, " descriptor"]:
+        return self.low
+
+    @property
+    def upper(self) -> Float[Array, " descriptor"]:
+        return self.high
+
+    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+        final = rollout.at_last_valid_step(rollout.extras["position"])
+        return jnp.clip(rollout.per_policy(final), self.low, self.high)
+
+
+class LastPositionConfig(DescriptorConfig):
+    """Final position within the task's position bounds (``ME, Custom`` in the paper)."""
+
+    name: Literal["last-position"] = "last-position"
+
+    def build(self, env: Env, *, key: Key) -> LastPosition:
+        if "position" not in env.rollout_extras:
+            raise ValueError(f"task {type(env).__name__} records no 'position' for last-position")
+        low, high = env.position_bounds
+        return LastPosition(low=jnp.asarray(low), high=jnp.asarray(high))

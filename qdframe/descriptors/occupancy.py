@@ -1,0 +1,101 @@
+"""The occupancy-measure descriptor: how often a policy visits each region of (s, a).
+
+Every valid state-action pair of a rollout is squashed into [-1, 1]^D with
+``tanh`` and binned into the nearest of M fixed centroids (a CVT of the cube);
+the counts, normalised over the valid steps, estimate the policy's occupancy
+measure, a point on the probability simplex of M coordinates (section 3.2).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+from pydantic import Field, PositiveInt, model_validator
+
+from ..config import DescriptorConfig
+from ..cvt import kmeans_centroids, nearest_centroid
+from ..protocols import Env
+from ..types import Descriptors, Key, Rollout
+from ._fixed import AbstractFixedDescriptor
+
+Parts = Literal["state-action", "state", "action"]
+
+
+class Occupancy(AbstractFixedDescriptor):
+    """Normalised visit counts of the ``bins`` centroids, pooled over repeats.
+
+    With ``repeats = K`` the K rollouts of a policy are pooled before
+    normalising, so the histogram estimates the occupancy measure from all of
+    them (the aggregation the paper proposes for noisy tasks).
+    """
+
+    bins: Float[Array, "bins dim"]
+    parts: Parts = eqx.field(static=True, default="state-action")
+    chunk_size: int = eqx.field(static=True, default=1024)
+
+    @property
+    def size(self) -> int:
+        return self.bins.shape[0]
+
+    @property
+    def space(self) -> Literal["simplex"]:
+        return "simplex"
+
+    @property
+    def lower(self) -> Float[Array, " descriptor"]:
+        return jnp.zeros(self.size)
+
+    @property
+    def upper(self) -> Float[Array, " descriptor"]:
+        return jnp.ones(self.size)
+
+    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+        points = jnp.tanh(_select(rollout, self.parts))
+        batch, time, dim = points.shape
+        bin_index = nearest_centroid(
+            points.reshape(batch * time, dim), self.bins, chunk_size=self.chunk_size
+        ).reshape(batch, time)
+        counts = jax.vmap(lambda index, weight: jnp.zeros(self.size).at[index].add(weight))(
+            bin_index, rollout.mask.astype(points.dtype)
+        )
+        pooled = jnp.sum(counts.reshape(-1, rollout.repeats, self.size), axis=1)
+        return pooled / jnp.sum(pooled, axis=1, keepdims=True)
+
+
+def _select(rollout: Rollout, parts: Parts) -> Float[Array, "batch time dim"]:
+    if parts == "state":
+        return rollout.observations
+    if parts == "action":
+        return rollout.actions
+    return jnp.concatenate([rollout.observations, rollout.actions], axis=-1)
+
+
+class OccupancyConfig(DescriptorConfig):
+    """Occupancy measure over ``bins`` CVT bins of the squashed (state, action) cube."""
+
+    name: Literal["occupancy"] = "occupancy"
+    bins: PositiveInt = 501
+    parts: Parts = "state-action"
+    samples: PositiveInt = Field(default=50_000, description="uniform samples for the bins' k-means")
+    chunk_size: PositiveInt = Field(default=1024, description="points per nearest-bin matrix product")
+
+    @model_validator(mode="after")
+    def _enough_samples(self) -> OccupancyConfig:
+        if self.samples < self.bins:
+            raise ValueError(f"samples ({self.samples}) must be at least bins ({self.bins})")
+        return self
+
+    def build(self, env: Env, *, key: Key) -> Occupancy:
+        dim = {
+            "state-action": env.observation_size + env.action_size,
+            "state": env.observation_size,
+            "action": env.action_size,
+        }[self.parts]
+        bins = kmeans_centroids(
+            self.bins, -jnp.ones(dim), jnp.ones(dim), key=key, samples=self.samples
+        )
+        return Occupancy(bins=bins, parts=self.parts, chunk_size=self.chunk_size)

@@ -1,0 +1,56 @@
+"""Random niching: a descriptor that ignores behaviour (the paper's lower baseline)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+from pydantic import PositiveInt
+
+from ..config import DescriptorConfig
+from ..protocols import Env
+from ..types import Descriptors, Key, Rollout
+from ._fixed import AbstractFixedDescriptor
+
+
+class RandomNiche(AbstractFixedDescriptor):
+    """A fresh uniform draw in [0, 1]^k for every evaluated policy.
+
+    MAP-Elites then still keeps a population and competes within niches, but
+    no niche protects any particular behaviour (section 3.4).
+    """
+
+    k: int = eqx.field(static=True, default=1)
+
+    @property
+    def size(self) -> int:
+        return self.k
+
+    @property
+    def space(self) -> Literal["box"]:
+        return "box"
+
+    @property
+    def lower(self) -> Float[Array, " descriptor"]:
+        return jnp.zeros(self.k)
+
+    @property
+    def upper(self) -> Float[Array, " descriptor"]:
+        return jnp.ones(self.k)
+
+    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+        policies = rollout.observations.shape[0] // rollout.repeats
+        return jax.random.uniform(key, (policies, self.k))
+
+
+class RandomConfig(DescriptorConfig):
+    """Uniform random niche coordinates in [0, 1]^k (``ME, Random`` in the paper)."""
+
+    name: Literal["random"] = "random"
+    k: PositiveInt = 1
+
+    def build(self, env: Env, *, key: Key) -> RandomNiche:
+        return RandomNiche(k=self.k)

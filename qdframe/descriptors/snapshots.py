@@ -1,0 +1,61 @@
+"""Snapshots: the trajectory-based generic descriptor of CVT-MAP-Elites."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+from pydantic import PositiveInt
+
+from ..config import DescriptorConfig
+from ..protocols import Env
+from ..types import Descriptors, Key, Rollout
+from ._fixed import AbstractFixedDescriptor
+
+
+class Snapshots(AbstractFixedDescriptor):
+    """The ``tanh``-squashed state at ``n`` evenly spaced valid steps, flattened.
+
+    Snapshot ``i`` (of ``n``) is the state reached after step
+    ``floor((i + 1) L / n) - 1`` of a rollout with ``L`` valid steps, so the last
+    snapshot is always the final state. Averaged over repeats.
+    """
+
+    n: int = eqx.field(static=True)
+    observation_size: int = eqx.field(static=True)
+
+    @property
+    def size(self) -> int:
+        return self.n * self.observation_size
+
+    @property
+    def space(self) -> Literal["box"]:
+        return "box"
+
+    @property
+    def lower(self) -> Float[Array, " descriptor"]:
+        return -jnp.ones(self.size)
+
+    @property
+    def upper(self) -> Float[Array, " descriptor"]:
+        return jnp.ones(self.size)
+
+    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+        fractions = jnp.arange(1, self.n + 1) / self.n
+        steps = jnp.floor(rollout.lengths[:, None] * fractions[None, :]).astype(jnp.int32) - 1
+        steps = jnp.maximum(steps, 0)
+        states = jnp.take_along_axis(rollout.next_observations(), steps[:, :, None], axis=1)
+        flat = jnp.tanh(states).reshape(states.shape[0], self.size)
+        return rollout.per_policy(flat)
+
+
+class SnapshotsConfig(DescriptorConfig):
+    """``n`` snapshots of the state (10 in the paper); the descriptor has ``n x obs`` values."""
+
+    name: Literal["snapshots"] = "snapshots"
+    n: PositiveInt = 10
+
+    def build(self, env: Env, *, key: Key) -> Snapshots:
+        return Snapshots(n=self.n, observation_size=env.observation_size)

@@ -1,0 +1,141 @@
+"""Point-Maze: a particle in [-1, 1]^2 that must pass two walls to reach a goal.
+
+Pure JAX (no physics engine) and a Brax ``Env``, so Brax's wrappers and PPO run
+on it unchanged. The facts (walls, start, goal, reward, done) are those of the
+paper's QDax task, restated in ``shared/ENVIRONMENTS.md``.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env as BraxEnv
+from brax.envs.base import State
+from jaxtyping import Array, Bool, Float
+from pydantic import PositiveInt
+
+from ..config import EnvConfig
+from ..types import Key, Layout, Rollout
+
+# Each wall: (x_min, x_max, y_low, y_high). The lower wall opens on the left,
+# the upper wall on the right.
+WALLS = ((-0.5, 1.0, -0.5, -0.49), (-1.0, 0.5, 0.2, 0.21))
+GOAL = (-0.5, 0.8)
+GOAL_SIZE = 0.1
+STEP_SCALE = 0.1
+
+
+class PointMaze(eqx.Module, BraxEnv):
+    """The Point-Maze task: observation and action are both ``(x, y)``-sized.
+
+    A step clips the action to [-1, 1], scales it by 0.1, stops the move at the
+    face of any wall the segment crosses (keeping x), and clips to the arena.
+    The crossing point is clipped to the arena before it is compared with a
+    wall's span, so a wall that meets the border cannot be passed by stepping
+    past the border.
+    Reward: minus the distance to the goal; done once inside the goal square.
+    """
+
+    episode_length: int = eqx.field(static=True, default=200)
+
+    def reset(self, rng: Key) -> State:
+        """Start at x ~ U[-0.1, 0.1], y ~ U[-1, -0.7]."""
+        unit = jax.random.uniform(rng, (2,), minval=-1.0, maxval=1.0)
+        position = jnp.stack([unit[0] * STEP_SCALE, -0.85 + 0.15 * unit[1]])
+        zero = jnp.zeros(())
+        return State(
+            pipeline_state=position,
+            obs=position,
+            reward=zero,
+            done=zero,
+            metrics={},
+            info={"position": position},
+        )
+
+    def step(self, state: State, action: Float[Array, " 2"]) -> State:
+        old = state.obs
+        new = old + jnp.clip(action, -1.0, 1.0) * STEP_SCALE
+        for wall in WALLS:
+            new = _stop_at_wall(old, new, wall)
+        new = jnp.clip(new, -1.0, 1.0)
+        goal = jnp.asarray(GOAL)
+        reward = -jnp.linalg.norm(new - goal)
+        done = jnp.all(jnp.abs(new - goal) <= GOAL_SIZE / 2)
+        return state.replace(
+            pipeline_state=new,
+            obs=new,
+            reward=reward,
+            done=done.astype(jnp.float32),
+            info={**state.info, "position": new},
+        )
+
+    @property
+    def observation_size(self) -> int:
+        return 2
+
+    @property
+    def action_size(self) -> int:
+        return 2
+
+    @property
+    def backend(self) -> str:
+        return "jax"
+
+    @property
+    def solved_threshold(self) -> float:
+        return -30.0
+
+    @property
+    def fitness_offset(self) -> float:
+        return -444.81
+
+    @property
+    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return (-1.0, -1.0), (1.0, 1.0)
+
+    @property
+    def rollout_extras(self) -> tuple[str, ...]:
+        return ("position",)
+
+    @property
+    def layout(self) -> Layout:
+        return Layout(bounds=(-1.0, 1.0, -1.0, 1.0), walls=WALLS, goal=GOAL, goal_size=GOAL_SIZE)
+
+    def fitness(self, rollout: Rollout) -> Float[Array, " batch"]:
+        """Sum of the rewards of the valid steps."""
+        return jnp.sum(jnp.where(rollout.mask, rollout.rewards, 0.0), axis=1)
+
+
+def _stop_at_wall(
+    old: Float[Array, " 2"], new: Float[Array, " 2"], wall: tuple[float, float, float, float]
+) -> Float[Array, " 2"]:
+    """Stop a move at the face of ``wall`` it crosses, keeping its x."""
+    x_min, x_max, y_low, y_high = wall
+    dx, dy = new[0] - old[0], new[1] - old[1]
+    safe_dy = jnp.where(dy == 0.0, 1.0, dy)
+
+    def crossing_x(face: float) -> Float[Array, ""]:
+        # Clipped to the arena: a wall that meets the border also blocks moves
+        # that would cross its face just outside the arena before clipping.
+        return jnp.clip(old[0] + (face - old[1]) / safe_dy * dx, -1.0, 1.0)
+
+    def within(x: Float[Array, ""]) -> Bool[Array, ""]:
+        return (x >= x_min) & (x <= x_max)
+
+    from_below = (old[1] <= y_low) & (new[1] > y_low) & within(crossing_x(y_low))
+    from_above = (old[1] >= y_high) & (new[1] < y_high) & within(crossing_x(y_high))
+    y = jnp.where(from_below, y_low, jnp.where(from_above, y_high, new[1]))
+    return jnp.stack([new[0], y])
+
+
+class PointMazeConfig(EnvConfig):
+    """Point-Maze; only the episode length is adjustable (200 in the paper)."""
+
+    name: Literal["point-maze"] = "point-maze"
+    episode_length: PositiveInt = 200
+
+    def build(self) -> PointMaze:
+        return PointMaze(episode_length=self.episode_length)

@@ -1,0 +1,104 @@
+"""The `Experiment`: a validated description of a whole run that assembles and runs it.
+
+Each component field takes a registered name plus that component's options,
+e.g. ``{"name": "occupancy", "bins": 501}``. Which names exist is decided by the
+entry-point registry when this module is imported, so a plugin's components
+validate exactly like qdframe's own.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Union
+
+import equinox as eqx
+import jax
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, PositiveInt
+
+from .config import ComponentConfig
+from .map_elites import MAPElites, QDState
+from .protocols import Archive, Env
+from .registry import components, lookup
+
+if TYPE_CHECKING:
+    from .run import RunResult
+
+
+def _choice(group: str, default: str) -> Any:
+    """A field accepting any registered component of ``group``, chosen by its ``name``."""
+    configs = tuple(components(group).values())
+    annotation = configs[0] if len(configs) == 1 else Annotated[Union[configs], Field(discriminator="name")]  # noqa: UP007
+    return Annotated[annotation, Field(default_factory=lambda: lookup(group, default)())]
+
+
+class Assembly(eqx.Module):
+    """The built components of an experiment and the state to start the loop from."""
+
+    env: Env
+    algorithm: MAPElites
+    state: QDState
+
+
+class Experiment(BaseModel):
+    """A whole MAP-Elites run: components by name, sizes, seed and output.
+
+    Validation happens at construction (``Experiment.model_validate(dict)`` or
+    `from_file`), before anything is compiled; errors name the field's path
+    and, for an unknown component, the registered ones.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    env: _choice("envs", "point-maze")
+    scorer: _choice("scorers", "rollout")
+    descriptor: _choice("descriptors", "occupancy")
+    archive: _choice("archives", "cvt")
+    emitter: _choice("emitters", "iso-line")
+    policy: _choice("policies", "mlp")
+    batch_size: PositiveInt = 128
+    generations: PositiveInt = 1000
+    seed: NonNegativeInt = 0
+    output_dir: Path | None = None
+    log_every: PositiveInt = 50
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> Experiment:
+        """Load and validate a YAML or JSON file."""
+        return cls.model_validate(yaml.safe_load(Path(path).read_text()))
+
+    def components(self) -> dict[str, ComponentConfig]:
+        """The component configs by field name."""
+        return {name: getattr(self, name) for name in ("env", "scorer", "descriptor", "archive", "emitter", "policy")}
+
+    def build(self) -> Assembly:
+        """Build every component and the initial state (the first population scored)."""
+        keys = dict(zip(("start", "descriptor", "archive", "population", "run"), jax.random.split(jax.random.key(self.seed), 5)))
+        env = self.env.build()
+        make_policy = self.policy.build(env)
+        descriptor = _build("descriptor", lambda: self.descriptor.build(env, key=keys["descriptor"]))
+        population = eqx.filter_vmap(make_policy)(jax.random.split(keys["population"], self.batch_size))
+        example = make_policy(keys["population"])
+        archive: Archive = _build("archive", lambda: self.archive.build(descriptor, example, key=keys["archive"]))
+        algorithm = MAPElites(
+            scorer=self.scorer.build(env, key=keys["start"]),
+            descriptor=descriptor,
+            emitter=self.emitter.build(self.batch_size),
+            fitness_offset=env.fitness_offset,
+        )
+        state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=keys["run"])
+        return Assembly(env=env, algorithm=algorithm, state=state)
+
+    def run(self, *, progress: bool = True) -> RunResult:
+        """Build and run for ``generations``, writing results to ``output_dir`` if set."""
+        from .run import run_experiment
+
+        return run_experiment(self, progress=progress)
+
+
+def _build(field: str, make: Any) -> Any:
+    """Run a component's build, prefixing a failure with the field it came from."""
+    try:
+        return make()
+    except ValueError as error:
+        raise ValueError(f"{field}: {error}") from error

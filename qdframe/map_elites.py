@@ -1,0 +1,82 @@
+"""The MAP-Elites loop, composed only from the protocols.
+
+One generation: the emitter proposes offspring, the scorer rolls them out, the
+descriptor describes them, the archive keeps the best per niche, and the
+descriptor and emitter learn from what happened. ``run`` scans many
+generations inside one compiled call and returns every generation's metrics.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float, Int, PyTree
+
+from .protocols import Archive, Descriptor, Emitter, Scorer
+from .types import Genotypes, Key
+
+
+class QDState(eqx.Module):
+    """Everything that changes during a run; a pytree, so it can be saved and resumed."""
+
+    archive: Archive
+    emitter_state: PyTree
+    descriptor_state: PyTree
+    key: Key
+    generation: Int[Array, ""]
+
+
+class MAPElites(eqx.Module):
+    """MAP-Elites over any scorer, descriptor, archive and emitter.
+
+    ``fitness_offset`` is the task's offset for the QD score.
+    """
+
+    scorer: Scorer
+    descriptor: Descriptor
+    emitter: Emitter
+    fitness_offset: float = eqx.field(static=True)
+
+    def init(self, archive: Archive, genotypes: Genotypes, *, key: Key) -> QDState:
+        """Score and insert an initial population into an empty ``archive``."""
+        descriptor_key, emitter_key, score_key, describe_key, key = jax.random.split(key, 5)
+        descriptor_state = self.descriptor.init(key=descriptor_key)
+        fitness, rollout = self.scorer(genotypes, key=score_key)
+        descriptors = self.descriptor(descriptor_state, rollout, key=describe_key)
+        archive, _ = archive.add(genotypes, descriptors, fitness)
+        return QDState(
+            archive=archive,
+            emitter_state=self.emitter.init(archive, key=emitter_key),
+            descriptor_state=descriptor_state,
+            key=key,
+            generation=jnp.zeros((), jnp.int32),
+        )
+
+    def step(self, state: QDState) -> tuple[QDState, dict[str, Float[Array, ""]]]:
+        """One generation: ask, score, describe, insert, update."""
+        key, ask_key, score_key, describe_key, update_key, tell_key = jax.random.split(state.key, 6)
+        offspring = self.emitter.ask(state.emitter_state, state.archive, key=ask_key)
+        fitness, rollout = self.scorer(offspring, key=score_key)
+        descriptors = self.descriptor(state.descriptor_state, rollout, key=describe_key)
+        archive, _ = state.archive.add(offspring, descriptors, fitness)
+        descriptor_state = self.descriptor.update(state.descriptor_state, rollout, key=update_key)
+        emitter_state = self.emitter.tell(
+            state.emitter_state, archive, offspring, fitness, rollout, key=tell_key
+        )
+        state = QDState(
+            archive=archive,
+            emitter_state=emitter_state,
+            descriptor_state=descriptor_state,
+            key=key,
+            generation=state.generation + 1,
+        )
+        return state, archive.metrics(self.fitness_offset)
+
+    def run(self, state: QDState, generations: int) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
+        """``generations`` generations in one ``lax.scan``; metrics stacked per generation."""
+        return jax.lax.scan(lambda s, _: self.step(s), state, length=generations)
+
+
+run_compiled = eqx.filter_jit(MAPElites.run, donate="all-except-first")
+"""``MAPElites.run`` compiled once per number of generations; the state's buffers are donated."""

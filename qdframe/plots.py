@@ -1,0 +1,52 @@
+"""Plots written by every run: progress over generations, and the arena with elite paths."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from .types import Layout  # noqa: E402
+
+
+def plot_progress(metrics: Mapping[str, np.ndarray], solved_threshold: float, path: Path) -> None:
+    """Best fitness (with the task's solved threshold) and coverage over generations."""
+    figure, (best, coverage) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
+    generation = metrics["generation"]
+    best.plot(generation, metrics["max_fitness"], color="tab:blue", label="best fitness")
+    best.axhline(solved_threshold, color="tab:green", linestyle="--", label=f"solved ({solved_threshold:g})")
+    best.set(xlabel="generation", ylabel="best fitness", title="Best fitness")
+    best.legend(loc="lower right")
+    coverage.plot(generation, 100 * metrics["coverage"], color="tab:orange")
+    coverage.set(xlabel="generation", ylabel="coverage (%)", title="Archive coverage")
+    for axes in (best, coverage):
+        axes.grid(alpha=0.3)
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def plot_arena(layout: Layout, paths: Sequence[np.ndarray], best: int, path: Path) -> None:
+    """The arena from above: walls, goal, every elite's path (grey) and the best (red)."""
+    figure, axes = plt.subplots(figsize=(5.5, 5.5), constrained_layout=True)
+    x_min, x_max, y_min, y_max = layout.bounds
+    for trajectory in paths:
+        axes.plot(trajectory[:, 0], trajectory[:, 1], color="0.55", alpha=0.35, linewidth=0.7)
+    if paths:
+        axes.plot(paths[best][:, 0], paths[best][:, 1], color="tab:red", linewidth=2.0, label="best elite")
+        axes.plot(*paths[best][-1], "o", color="tab:red")
+    for wx0, wx1, wy0, wy1 in layout.walls:
+        axes.add_patch(Rectangle((wx0, wy0), wx1 - wx0, max(wy1 - wy0, 0.012), color="black"))
+    if layout.goal is not None:
+        half = layout.goal_size / 2
+        gx, gy = layout.goal
+        axes.add_patch(Rectangle((gx - half, gy - half), 2 * half, 2 * half, color="tab:green", alpha=0.6, label="goal"))
+    axes.set(xlim=(x_min, x_max), ylim=(y_min, y_max), aspect="equal", title=f"{len(paths)} elites' paths")
+    axes.legend(loc="lower right")
+    figure.savefig(path, dpi=120)
+    plt.close(figure)

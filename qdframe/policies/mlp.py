@@ -1,0 +1,68 @@
+"""Multi-layer perceptron policies, the genotype that qdframe's emitters vary."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+from pydantic import Field, PositiveInt
+
+from ..config import PolicyConfig
+from ..protocols import Env
+from ..types import Key
+
+ACTIVATIONS: dict[str, Callable[[Array], Array]] = {"relu": jax.nn.relu, "tanh": jnp.tanh}
+
+
+class MLPPolicy(eqx.Module):
+    """Observation to action through hidden layers and a ``tanh`` output in [-1, 1].
+
+    A population is the same module with a leading batch axis on every array
+    (build it with ``eqx.filter_vmap``); emitters and archives treat it as a
+    plain pytree of weights.
+    """
+
+    layers: tuple[eqx.nn.Linear, ...]
+    activation: Literal["relu", "tanh"] = eqx.field(static=True)
+
+    def __init__(
+        self,
+        observation_size: int,
+        action_size: int,
+        hidden: tuple[int, ...],
+        activation: Literal["relu", "tanh"] = "relu",
+        *,
+        key: Key,
+    ):
+        sizes = (observation_size, *hidden, action_size)
+        keys = jax.random.split(key, len(sizes) - 1)
+        self.layers = tuple(
+            eqx.nn.Linear(n_in, n_out, key=k) for n_in, n_out, k in zip(sizes[:-1], sizes[1:], keys)
+        )
+        self.activation = activation
+
+    def __call__(self, observation: Float[Array, " obs"]) -> Float[Array, " action"]:
+        hidden = observation
+        for layer in self.layers[:-1]:
+            hidden = ACTIVATIONS[self.activation](layer(hidden))
+        return jnp.tanh(self.layers[-1](hidden))
+
+
+class MLPConfig(PolicyConfig):
+    """An MLP policy; the paper uses 64x64 on Point-Maze and Walker 2D, 256x256 on the ants."""
+
+    name: Literal["mlp"] = "mlp"
+    hidden: tuple[PositiveInt, ...] = Field(default=(64, 64))
+    activation: Literal["relu", "tanh"] = "relu"
+
+    def build(self, env: Env) -> Callable[[Key], MLPPolicy]:
+        def make(key: Key) -> MLPPolicy:
+            return MLPPolicy(
+                env.observation_size, env.action_size, self.hidden, self.activation, key=key
+            )
+
+        return make

@@ -1,0 +1,9 @@
+# MAP-Elites with the task's custom descriptor, the final (x, y) ("ME, Custom").
+env: {name: point-maze}
+policy: {name: mlp, hidden: [64, 64]}
+descriptor: {name: last-position}
+archive: {name: cvt, centroids: 1001, generator: kmeans, samples: 50000}
+emitter: {name: iso-line, iso_sigma: 0.005, line_sigma: 0.05}
+batch_size: 128
+generations: 3000
+log_every: 100

@@ -1,0 +1,127 @@
+"""The five protocols that qdframe's components implement.
+
+Each protocol is small and keeps all state explicit (the optax idea): a
+component is an immutable equinox module (configuration and fixed arrays such as
+centroids), and anything that changes during a run is passed in and returned.
+The MAP-Elites loop only composes these protocols, so any implementation, ours
+or a plugin's, can stand in for any other.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Protocol, Self, runtime_checkable
+
+from brax.envs.base import State
+from jaxtyping import Array, Bool, Float, PyTree
+
+from .types import AddStatus, Descriptors, Fitness, Genotypes, Key, Layout, Rollout
+
+
+@runtime_checkable
+class Env(Protocol):
+    """A task: Brax's ``Env`` interface plus the facts an experiment needs.
+
+    ``reset``/``step`` follow Brax exactly, so Brax's wrappers and training code
+    run on any task. ``fitness`` turns a scored `Rollout` into the archive's
+    score (the sum of valid rewards for most tasks, a final distance for
+    Ant-Maze). ``rollout_extras`` names the ``state.info`` entries a scorer
+    records after each step (``"position"`` at least, for ``last-position``).
+    """
+
+    def reset(self, rng: Key) -> State: ...
+    def step(self, state: State, action: Float[Array, " action"]) -> State: ...
+    @property
+    def observation_size(self) -> int: ...
+    @property
+    def action_size(self) -> int: ...
+    @property
+    def episode_length(self) -> int: ...
+    @property
+    def solved_threshold(self) -> float: ...
+    @property
+    def fitness_offset(self) -> float: ...
+    @property
+    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]: ...
+    @property
+    def rollout_extras(self) -> tuple[str, ...]: ...
+    @property
+    def layout(self) -> Layout | None: ...
+    def fitness(self, rollout: Rollout) -> Float[Array, " batch"]: ...
+
+
+@runtime_checkable
+class Scorer(Protocol):
+    """Evaluates a population: fitness per policy and everything the rollout saw."""
+
+    def __call__(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Rollout]: ...
+
+
+@runtime_checkable
+class Descriptor(Protocol):
+    """Maps rollouts to behaviour descriptors, one row per policy.
+
+    ``state`` is whatever the descriptor learns during a run (AURORA's encoder;
+    ``None`` for fixed descriptors); ``update`` is called once per generation
+    with the generation's rollouts. ``space`` tells archives which geometry the
+    descriptors live in: a box between ``lower`` and ``upper``, or the
+    probability simplex (occupancy measures).
+    """
+
+    @property
+    def size(self) -> int: ...
+    @property
+    def space(self) -> Literal["box", "simplex"]: ...
+    @property
+    def lower(self) -> Float[Array, " descriptor"]: ...
+    @property
+    def upper(self) -> Float[Array, " descriptor"]: ...
+    def init(self, *, key: Key) -> PyTree: ...
+    def __call__(self, state: PyTree, rollout: Rollout, *, key: Key) -> Descriptors: ...
+    def update(self, state: PyTree, rollout: Rollout, *, key: Key) -> PyTree: ...
+
+
+@runtime_checkable
+class Archive(Protocol):
+    """A container of elites, itself a pytree, updated functionally.
+
+    ``add`` returns the new archive and, per candidate, what happened to it
+    (`AddStatus`). Non-finite fitness or descriptors are never admitted. An
+    archive need not be a fixed tessellation: an unstructured archive (AURORA)
+    implements the same three methods.
+    """
+
+    fitness: Float[Array, " niche"]
+    descriptors: Float[Array, "niche descriptor"]
+    genotypes: Genotypes
+
+    @property
+    def filled(self) -> Bool[Array, " niche"]: ...
+    def add(
+        self, genotypes: Genotypes, descriptors: Descriptors, fitness: Fitness
+    ) -> tuple[Self, AddStatus]: ...
+    def sample(self, n: int, *, key: Key) -> Genotypes: ...
+    def metrics(self, offset: float) -> dict[str, Float[Array, ""]]: ...
+
+
+@runtime_checkable
+class Emitter(Protocol):
+    """Proposes offspring (``ask``) and learns from how they fared (``tell``).
+
+    ``state`` carries what the emitter learns (a TD3 critic and replay buffer,
+    an optimiser's moments; ``None`` for the iso-line GA).
+    """
+
+    @property
+    def batch_size(self) -> int: ...
+    def init(self, archive: Archive, *, key: Key) -> PyTree: ...
+    def ask(self, state: PyTree, archive: Archive, *, key: Key) -> Genotypes: ...
+    def tell(
+        self,
+        state: PyTree,
+        archive: Archive,
+        genotypes: Genotypes,
+        fitness: Fitness,
+        rollout: Rollout,
+        *,
+        key: Key,
+    ) -> PyTree: ...

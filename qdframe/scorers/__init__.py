@@ -1,0 +1,5 @@
+"""Scorers (the `Scorer` protocol)."""
+
+from .rollout import RolloutScorer, RolloutScorerConfig
+
+__all__ = ["RolloutScorer", "RolloutScorerConfig"]

@@ -1,0 +1,89 @@
+"""Shared array types and the `Rollout` pytree that every component speaks.
+
+Shapes are named once here so that signatures read like documentation and are
+checked at test time by the jaxtyping import hook:
+
+- ``batch``: individuals scored together (times ``repeats`` inside a `Rollout`),
+- ``time``: steps of an episode, ``obs`` / ``action``: the task's sizes,
+- ``niche``: cells of an archive, ``descriptor``: size of a behaviour descriptor.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, TypeAlias
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float, Int, PRNGKeyArray, PyTree
+
+Key: TypeAlias = PRNGKeyArray
+"""A JAX random key (typed or raw ``uint32[2]``)."""
+
+Genotypes: TypeAlias = PyTree[Array]
+"""A population: any pytree of arrays whose leaves share a leading batch axis."""
+
+Fitness: TypeAlias = Float[Array, " batch"]
+Descriptors: TypeAlias = Float[Array, "batch descriptor"]
+Scalar: TypeAlias = Float[Array, ""]
+
+
+class Rollout(eqx.Module):
+    """What a scorer saw while rolling out a batch of policies for one episode.
+
+    Step ``t`` holds the observation the policy acted on, its action, the reward
+    and ``done`` flag that followed. ``mask[:, t]`` is True while the episode is
+    still running at step ``t`` (the step on which ``done`` fires is valid,
+    everything after it is not). ``extras`` holds task quantities recorded
+    after each step, such as ``"position"`` (``batch time 2``).
+
+    With ``repeats = K`` every policy was rolled out K times and the batch axis
+    is ordered policy-major: rows ``b*K ... b*K + K - 1`` belong to policy ``b``.
+    """
+
+    observations: Float[Array, "batch time obs"]
+    actions: Float[Array, "batch time action"]
+    rewards: Float[Array, "batch time"]
+    dones: Bool[Array, "batch time"]
+    mask: Bool[Array, "batch time"]
+    final_observations: Float[Array, "batch obs"]
+    extras: dict[str, Float[Array, "batch time *rest"]]
+    repeats: int = eqx.field(static=True, default=1)
+
+    @property
+    def lengths(self) -> Int[Array, " batch"]:
+        """Number of valid steps of each rollout (at least 1)."""
+        return jnp.sum(self.mask, axis=1)
+
+    def next_observations(self) -> Float[Array, "batch time obs"]:
+        """Observation after each step: the next step's, or the final one."""
+        return jnp.concatenate(
+            [self.observations[:, 1:], self.final_observations[:, None]], axis=1
+        )
+
+    def at_last_valid_step(self, values: Float[Array, "batch time *rest"]) -> Float[Array, "batch *rest"]:
+        """Pick each rollout's entry of ``values`` at its last valid step."""
+        index = self.lengths - 1
+        return jnp.take_along_axis(
+            values, index.reshape((-1,) + (1,) * (values.ndim - 1)), axis=1
+        ).squeeze(1)
+
+    def per_policy(self, values: Float[Array, "batch *rest"]) -> Float[Array, "policies *rest"]:
+        """Average per-rollout ``values`` over the ``repeats`` rollouts of each policy."""
+        return jnp.mean(values.reshape((-1, self.repeats) + values.shape[1:]), axis=1)
+
+
+class Layout(NamedTuple):
+    """A task's floor plan for plots: arena bounds, wall rectangles and goal."""
+
+    bounds: tuple[float, float, float, float]
+    """``(x_min, x_max, y_min, y_max)`` of the arena."""
+    walls: tuple[tuple[float, float, float, float], ...]
+    """Each wall as ``(x_min, x_max, y_min, y_max)``."""
+    goal: tuple[float, float] | None = None
+    goal_size: float = 0.0
+
+
+AddStatus: TypeAlias = Int[Array, " batch"]
+"""What an archive did with each candidate: 0 not added, 1 improved a niche, 2 new niche."""
+
+Metrics: TypeAlias = dict[str, Float[Array, "*generations"]]
