@@ -9,7 +9,7 @@ or a plugin's, can stand in for any other.
 
 from __future__ import annotations
 
-from typing import Literal, Protocol, Self, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 from brax.envs.base import State
 from jaxtyping import Array, Bool, Float, PyTree
@@ -98,7 +98,7 @@ class Archive(Protocol):
     def filled(self) -> Bool[Array, " niche"]: ...
     def add(
         self, genotypes: Genotypes, descriptors: Descriptors, fitness: Fitness
-    ) -> tuple[Self, AddStatus]: ...
+    ) -> tuple[Archive, AddStatus]: ...
     def sample(self, n: int, *, key: Key) -> Genotypes: ...
     def metrics(self, offset: float) -> dict[str, Float[Array, ""]]: ...
 

@@ -70,18 +70,18 @@ class AbstractTessellatedArchive(eqx.Module):
     def sample(self, n: int, *, key: Key) -> Genotypes:
         """``n`` elites drawn uniformly (with replacement) among the filled niches."""
         filled = self.filled
-        weights = jnp.where(jnp.any(filled), filled, True)
+        weights = jnp.where(jnp.any(filled), filled, True).astype(self.fitness.dtype)
         index = jax.random.choice(key, self.size, (n,), p=weights / jnp.sum(weights))
         return jax.tree.map(lambda leaf: leaf[index], self.genotypes)
 
     def metrics(self, offset: float) -> dict[str, Float[Array, ""]]:
         """Max and mean fitness of the elites, QD score (sum of fitness - offset), coverage."""
         filled = self.filled
-        count = jnp.sum(filled)
+        count = jnp.sum(filled).astype(self.fitness.dtype)
         total = jnp.sum(jnp.where(filled, self.fitness, 0.0))
         return {
             "max_fitness": jnp.max(self.fitness),
-            "mean_fitness": jnp.where(count > 0, total / jnp.maximum(count, 1), jnp.nan),
+            "mean_fitness": jnp.where(count > 0, total / jnp.maximum(count, 1.0), jnp.nan),
             "qd_score": jnp.sum(jnp.where(filled, self.fitness - offset, 0.0)),
             "coverage": count / self.size,
         }

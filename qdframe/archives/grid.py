@@ -44,9 +44,9 @@ class GridArchive(AbstractTessellatedArchive):
         )
 
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
-        cells = jnp.asarray(self.cells)
-        unit = (descriptors - self.low) / (self.high - self.low)
-        index = jnp.clip(jnp.floor(unit * cells).astype(jnp.int32), 0, cells - 1)
+        cells = jnp.asarray(self.cells)[None, :]
+        unit = (descriptors - self.low[None, :]) / (self.high - self.low)[None, :]
+        index = jnp.clip(jnp.floor(unit * cells.astype(unit.dtype)).astype(jnp.int32), 0, cells - 1)
         return jnp.ravel_multi_index(tuple(index.T), self.cells, mode="clip")
 
 

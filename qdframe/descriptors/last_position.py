@@ -41,7 +41,7 @@ class LastPosition(AbstractFixedDescriptor):
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         final = rollout.at_last_valid_step(rollout.extras["position"])
-        return jnp.clip(rollout.per_policy(final), self.low, self.high)
+        return jnp.clip(rollout.per_policy(final), self.low[None, :], self.high[None, :])
 
 
 class LastPositionConfig(DescriptorConfig):

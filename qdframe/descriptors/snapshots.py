@@ -43,9 +43,9 @@ class Snapshots(AbstractFixedDescriptor):
         return jnp.ones(self.size)
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
-        fractions = jnp.arange(1, self.n + 1) / self.n
-        steps = jnp.floor(rollout.lengths[:, None] * fractions[None, :]).astype(jnp.int32) - 1
-        steps = jnp.maximum(steps, 0)
+        # Integer arithmetic: step i ends segment i of n equal parts of the valid steps.
+        segment_ends = rollout.lengths[:, None] * jnp.arange(1, self.n + 1)[None, :] // self.n
+        steps = jnp.maximum(segment_ends - 1, 0)
         states = jnp.take_along_axis(rollout.next_observations(), steps[:, :, None], axis=1)
         flat = jnp.tanh(states).reshape(states.shape[0], self.size)
         return rollout.per_policy(flat)

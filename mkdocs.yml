@@ -1,0 +1,93 @@
+site_name: qdframe
+site_description: Typed, modular Quality-Diversity for reinforcement learning in JAX, built around occupancy-measure descriptors.
+docs_dir: docs
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - navigation.footer
+    - content.code.copy
+    - search.highlight
+  palette:
+    - scheme: default
+      toggle:
+        icon: material/brightness-7
+        name: Switch to dark mode
+    - scheme: slate
+      toggle:
+        icon: material/brightness-4
+        name: Switch to light mode
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Concepts: concepts.md
+  - Configuration: configuration.md
+  - API reference:
+      - api/index.md
+      - Protocols & types: api/protocols.md
+      - Envs: api/envs.md
+      - Policies: api/policies.md
+      - Scorers: api/scorers.md
+      - Descriptors: api/descriptors.md
+      - Archives: api/archives.md
+      - Emitters: api/emitters.md
+      - MAP-Elites loop: api/map-elites.md
+      - Experiment, registry & config bases: api/experiment.md
+      - CVT utilities: api/cvt.md
+      - Archive files: api/archive-io.md
+      - Plots: api/plots.md
+      - CLI & run: api/cli.md
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.details
+  - pymdownx.highlight:
+      anchor_linenums: true
+  - pymdownx.inlinehilite
+  - pymdownx.superfences
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            # Docstrings are plain prose with ``double backtick`` literals, which
+            # Markdown renders as inline code; no Args/Returns sections are used,
+            # so the Google parser leaves the prose untouched.
+            docstring_style: google
+            docstring_section_style: list
+            show_source: false
+            members_order: source
+            show_signature_annotations: true
+            separate_signature: true
+            signature_crossrefs: true
+            line_length: 88
+            # hide private members (and pydantic's model_config), keep __call__,
+            # the main method of scorers and descriptors; the last matching rule wins
+            filters: ["!^_", "^__call__$", "!^model_config$"]
+            show_root_heading: true
+            show_root_full_path: true
+            show_symbol_type_heading: true
+            show_symbol_type_toc: true
+            show_bases: true
+            show_if_no_docstring: true
+            merge_init_into_class: true
+            heading_level: 2
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn

@@ -1,0 +1,48 @@
+"""Centroid generators and the chunked nearest-centroid search."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from qdframe.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    points=arrays(np.float32, st.tuples(st.integers(1, 40), st.just(3)), elements=st.floats(-2, 2, width=32, allow_subnormal=False)),
+    centroids=arrays(np.float32, st.tuples(st.integers(1, 12), st.just(3)), elements=st.floats(-2, 2, width=32, allow_subnormal=False)),
+    chunk_size=st.integers(1, 16),
+)
+def test_nearest_centroid_matches_brute_force(points, centroids, chunk_size):
+    found = np.asarray(nearest_centroid(jnp.asarray(points), jnp.asarray(centroids), chunk_size=chunk_size))
+    distances = ((points[:, None, :].astype(np.float64) - centroids[None].astype(np.float64)) ** 2).sum(-1)
+    chosen = distances[np.arange(len(points)), found]
+    # Equal up to float32 rounding of the expanded |c|^2 - 2 x.c form.
+    np.testing.assert_allclose(chosen, distances.min(axis=1), atol=1e-4)
+
+
+def test_nearest_centroid_breaks_ties_towards_the_lower_index():
+    centroids = jnp.array([[1.0, 0.0], [-1.0, 0.0], [1.0, 0.0]])
+    np.testing.assert_array_equal(nearest_centroid(jnp.zeros((3, 2)), centroids), [0, 0, 0])
+
+
+def test_kmeans_centroids_cover_the_box_evenly():
+    lower, upper = jnp.array([-1.0, 0.0]), jnp.array([1.0, 4.0])
+    centroids = np.asarray(kmeans_centroids(16, lower, upper, key=jax.random.key(0), samples=8000))
+    assert centroids.shape == (16, 2)
+    assert (centroids >= np.asarray(lower)).all() and (centroids <= np.asarray(upper)).all()
+    assert len(np.unique(centroids.round(4), axis=0)) == 16
+    # Voronoi cells of a CVT hold about equal shares of uniform points.
+    test_points = jax.random.uniform(jax.random.key(1), (20000, 2), minval=lower, maxval=upper)
+    shares = np.bincount(np.asarray(nearest_centroid(test_points, jnp.asarray(centroids))), minlength=16)
+    assert shares.min() > 0.5 * shares.mean() and shares.max() < 1.5 * shares.mean()
+
+
+def test_dirichlet_centroids_lie_on_the_simplex():
+    centroids = np.asarray(dirichlet_centroids(50, 7, key=jax.random.key(0)))
+    assert centroids.shape == (50, 7)
+    assert (centroids >= 0).all()
+    np.testing.assert_allclose(centroids.sum(axis=1), 1.0, rtol=1e-5)

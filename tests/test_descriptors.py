@@ -1,0 +1,112 @@
+"""Descriptors on hand-built rollouts, plus invariants under random rollouts (hypothesis)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from qdframe.descriptors.last_position import LastPosition
+from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
+from qdframe.descriptors.random import RandomNiche
+from qdframe.descriptors.snapshots import Snapshots
+from qdframe.envs.point_maze import PointMaze
+
+from helpers import make_rollout, prefix_mask
+
+KEY = jax.random.key(0)
+
+
+def corner_bins() -> Occupancy:
+    """Four bins in the (state) plane at the corners of [-0.5, 0.5]^2."""
+    bins = jnp.array([[-0.5, -0.5], [0.5, -0.5], [-0.5, 0.5], [0.5, 0.5]])
+    return Occupancy(bins=bins, parts="state")
+
+
+def test_occupancy_counts_valid_steps_in_their_nearest_bin():
+    observations = np.array([[[-2.0, -2.0], [2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]]])
+    mask = prefix_mask([4], 5)  # the last step is past done and must not count
+    rollout = make_rollout(observations, np.zeros((1, 5, 2)), mask)
+    histogram = corner_bins()(None, rollout, key=KEY)
+    np.testing.assert_allclose(histogram, [[0.25, 0.5, 0.0, 0.25]])
+
+
+def test_occupancy_squashes_with_tanh_before_binning():
+    # atanh(0.45) ~ 0.48: squashed it sits closer to 0.5 than to -0.5; unsquashed 3.0 also does.
+    observations = np.array([[[0.48, 0.48], [-3.0, 3.0]]])
+    rollout = make_rollout(observations, np.zeros((1, 2, 2)), np.ones((1, 2)))
+    np.testing.assert_allclose(corner_bins()(None, rollout, key=KEY), [[0.0, 0.0, 0.5, 0.5]])
+
+
+@pytest.mark.parametrize(("parts", "dim"), [("state", 2), ("action", 3), ("state-action", 5)])
+def test_occupancy_parts_choose_the_binned_dimensions(parts, dim):
+    config = OccupancyConfig(bins=8, samples=500, parts=parts)
+
+    class Sizes(PointMaze):
+        @property
+        def action_size(self) -> int:
+            return 3
+
+    descriptor = config.build(Sizes(), key=KEY)
+    assert descriptor.bins.shape == (8, dim)
+    assert descriptor.space == "simplex" and descriptor.size == 8
+
+
+def test_occupancy_pools_repeats_before_normalising():
+    observations = np.array(
+        [[[-2.0, -2.0], [-2.0, -2.0]], [[2.0, 2.0], [0.0, 0.0]]]
+    )  # policy 0, repeats 0 and 1
+    mask = np.array([[True, True], [True, False]])
+    rollout = make_rollout(observations, np.zeros((2, 2, 2)), mask, repeats=2)
+    histogram = corner_bins()(None, rollout, key=KEY)
+    # 2 valid steps in bin 0 and 1 in bin 3: pooled over 3 valid steps.
+    np.testing.assert_allclose(histogram, [[2 / 3, 0.0, 0.0, 1 / 3]], rtol=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    observations=arrays(np.float32, (3, 7, 2), elements=st.floats(-50, 50, width=32, allow_subnormal=False)),
+    actions=arrays(np.float32, (3, 7, 2), elements=st.floats(-1, 1, width=32)),
+    lengths=st.lists(st.integers(1, 7), min_size=3, max_size=3),
+)
+def test_occupancy_is_a_distribution_over_bins(observations, actions, lengths):
+    descriptor = OccupancyConfig(bins=16, samples=200).build(PointMaze(), key=KEY)
+    rollout = make_rollout(observations, actions, prefix_mask(lengths, 7))
+    histogram = np.asarray(descriptor(None, rollout, key=KEY))
+    assert histogram.shape == (3, 16)
+    assert (histogram >= 0).all()
+    np.testing.assert_allclose(histogram.sum(axis=1), 1.0, rtol=1e-5)
+    # Every mass is a multiple of 1 / (valid steps).
+    counts = histogram * np.asarray(lengths)[:, None]
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-4)
+
+
+def test_last_position_is_the_position_at_the_last_valid_step_clipped():
+    positions = np.array([[[0.1, 0.2], [0.3, 0.4], [9.0, 9.0]], [[0.5, 0.5], [5.0, -5.0], [0.0, 0.0]]])
+    mask = prefix_mask([2, 2], 3)
+    rollout = make_rollout(np.zeros((2, 3, 2)), np.zeros((2, 3, 2)), mask, positions=positions)
+    descriptor = LastPosition(low=-jnp.ones(2), high=jnp.ones(2))
+    np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [[0.3, 0.4], [1.0, -1.0]])
+
+
+def test_snapshots_take_evenly_spaced_valid_states_ending_with_the_final_one():
+    time = 8
+    observations = np.stack([np.arange(time), -np.arange(time)], axis=-1)[None].astype(np.float32) / 10
+    rollout = make_rollout(observations, np.zeros((1, time, 2)), prefix_mask([6], time))
+    descriptor = Snapshots(n=3, observation_size=2)
+    # 6 valid steps: the states after steps 1, 3 and 5 (= observations 2, 4 and 6).
+    expected = np.tanh(np.array([[0.2, -0.2, 0.4, -0.4, 0.6, -0.6]]))
+    np.testing.assert_allclose(descriptor(None, rollout, key=KEY), expected, rtol=1e-6)
+    assert descriptor.size == 6
+
+
+def test_random_niche_ignores_behaviour_and_is_uniform():
+    rollout = make_rollout(np.zeros((4000, 2, 2)), np.zeros((4000, 2, 2)), np.ones((4000, 2)))
+    values = np.asarray(RandomNiche(k=2)(None, rollout, key=KEY))
+    assert values.shape == (4000, 2)
+    assert values.min() >= 0 and values.max() <= 1
+    np.testing.assert_allclose(values.mean(axis=0), 0.5, atol=0.02)
+    other = np.asarray(RandomNiche(k=2)(None, rollout, key=jax.random.key(1)))
+    assert not np.allclose(values, other)

@@ -1,0 +1,74 @@
+"""The rollout scorer: masking after done, fitness, fixed and random starts, repeats."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from qdframe.envs.point_maze import PointMaze
+from qdframe.policies.mlp import MLPPolicy
+from qdframe.scorers.rollout import RolloutScorer
+
+
+def population(n, *, key, hidden=(8,)):
+    return eqx.filter_vmap(lambda k: MLPPolicy(2, 2, hidden, key=k))(jax.random.split(key, n))
+
+
+def constant_policy(n, action):
+    """Policies whose output is ``tanh(bias)``: zero weights, a bias of atanh(action)."""
+    policies = population(n, key=jax.random.key(0))
+    policies = jax.tree.map(jnp.zeros_like, policies)
+    bias = jnp.broadcast_to(jnp.arctanh(jnp.asarray(action)), (n, 2))
+    return eqx.tree_at(lambda p: p.layers[-1].bias, policies, bias)
+
+
+def test_a_policy_that_reaches_the_goal_stops_counting_rewards():
+    class NearGoal(PointMaze):
+        def reset(self, rng):
+            state = super().reset(rng)
+            position = jnp.array([-0.5, 0.6])
+            return state.replace(obs=position, pipeline_state=position, info={"position": position})
+
+    env = NearGoal(episode_length=20)
+    scorer = RolloutScorer(env=env, start_key=jax.random.key(0))
+    fitness, rollout = scorer(constant_policy(2, [0.0, 0.9]), key=jax.random.key(1))
+    mask = np.asarray(rollout.mask)
+    dones = np.asarray(rollout.dones)
+    # 0.6 -> 0.69 -> 0.78 (inside the goal square [0.75, 0.85]): done on the second step.
+    assert dones[:, 1].all() and not dones[:, 0].any()
+    assert mask[:, :2].all() and not mask[:, 2:].any()
+    rewards = np.asarray(rollout.rewards)[:, :2].sum(axis=1)
+    np.testing.assert_allclose(fitness, rewards, rtol=1e-6)
+    np.testing.assert_array_equal(rollout.lengths, [2, 2])
+
+
+def test_fixed_start_is_shared_and_random_starts_differ():
+    env = PointMaze(episode_length=5)
+    policies = population(4, key=jax.random.key(3))
+    fixed = RolloutScorer(env=env, start_key=jax.random.key(7))
+    _, first = fixed(policies, key=jax.random.key(1))
+    _, second = fixed(policies, key=jax.random.key(2))
+    starts = np.asarray(first.observations[:, 0])
+    assert np.all(starts == starts[0])
+    np.testing.assert_array_equal(first.observations, second.observations)
+    random = RolloutScorer(env=env, start_key=jax.random.key(7), random_starts=True)
+    _, varied = random(policies, key=jax.random.key(1))
+    assert len({tuple(row) for row in np.asarray(varied.observations[:, 0])}) == 4
+
+
+def test_repeats_roll_each_policy_out_several_times_and_average_fitness():
+    env = PointMaze(episode_length=6)
+    policies = population(3, key=jax.random.key(3))
+    scorer = RolloutScorer(env=env, start_key=jax.random.key(0), random_starts=True, repeats=4)
+    fitness, rollout = scorer(policies, key=jax.random.key(5))
+    assert fitness.shape == (3,)
+    assert rollout.observations.shape == (12, 6, 2) and rollout.repeats == 4
+    per_rollout = env.fitness(rollout).reshape(3, 4)
+    np.testing.assert_allclose(fitness, per_rollout.mean(axis=1), rtol=1e-6)
+
+
+def test_positions_are_recorded_after_each_step():
+    env = PointMaze(episode_length=4)
+    scorer = RolloutScorer(env=env, start_key=jax.random.key(0))
+    _, rollout = scorer(population(2, key=jax.random.key(1)), key=jax.random.key(2))
+    np.testing.assert_array_equal(rollout.extras["position"], rollout.next_observations())
