@@ -37,7 +37,7 @@ def _key(part: object) -> str:
 def save_archive(path: str | Path, archive: object) -> None:
     """Write ``archive``'s arrays to ``path`` (an ``.npz``), with a format version."""
     leaves = jax.tree.leaves(archive)
-    arrays = {name: np.asarray(leaf) for name, leaf in zip(_names(archive), leaves)}
+    arrays = {name: np.asarray(leaf) for name, leaf in zip(_names(archive), leaves, strict=True)}
     np.savez(Path(path), __format_version__=np.asarray(FORMAT_VERSION), **arrays)
 
 
@@ -53,7 +53,7 @@ def load_archive(path: str | Path, like: T) -> T:
             raise ArchiveFileError(f"{path}: no arrays for {', '.join(missing[:5])}")
         leaves, treedef = jax.tree.flatten(like)
         loaded = []
-        for name, leaf in zip(names, leaves):
+        for name, leaf in zip(names, leaves, strict=True):
             array = data[name]
             if array.shape != leaf.shape:
                 raise ArchiveFileError(f"{path}: {name} has shape {array.shape}, expected {leaf.shape}")

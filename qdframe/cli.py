@@ -12,11 +12,14 @@ import yaml
 from pydantic import ValidationError
 
 PRESETS = resources.files("qdframe") / "presets"
+"""Where the preset YAML files ship inside the package."""
 
 
 def preset_names() -> list[str]:
     """Names of the presets shipped with qdframe."""
-    return sorted(entry.name.removesuffix(".yaml") for entry in PRESETS.iterdir() if entry.name.endswith(".yaml"))
+    return sorted(
+        entry.name.removesuffix(".yaml") for entry in PRESETS.iterdir() if entry.name.endswith(".yaml")
+    )
 
 
 def load_raw(config: str) -> dict[str, Any]:
@@ -27,10 +30,14 @@ def load_raw(config: str) -> dict[str, Any]:
     elif config in preset_names():
         text = (PRESETS / f"{config}.yaml").read_text()
     else:
-        raise SystemExit(f"error: {config!r} is neither a file nor a preset; presets: {', '.join(preset_names())}")
+        raise SystemExit(
+            f"error: {config!r} is neither a file nor a preset; presets: {', '.join(preset_names())}"
+        )
     raw = yaml.safe_load(text)
     if not isinstance(raw, dict):
-        raise SystemExit(f"error: {config} must hold a mapping of Experiment fields, got {type(raw).__name__}")
+        raise SystemExit(
+            f"error: {config} must hold a mapping of Experiment fields, got {type(raw).__name__}"
+        )
     return raw
 
 
@@ -59,6 +66,7 @@ def format_validation_error(error: ValidationError) -> str:
 
 
 def command_run(arguments: argparse.Namespace) -> int:
+    """``qdframe run``: validate the config with its overrides, run it, print a summary."""
     from .experiment import Experiment
 
     raw = load_raw(arguments.config)
@@ -81,6 +89,7 @@ def command_run(arguments: argparse.Namespace) -> int:
 
 
 def command_list(arguments: argparse.Namespace) -> int:
+    """``qdframe list``: every registered component by protocol, then the presets."""
     from .registry import GROUPS, components
 
     for group in GROUPS:
@@ -95,11 +104,18 @@ def command_list(arguments: argparse.Namespace) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``qdframe`` command."""
     root = argparse.ArgumentParser(prog="qdframe", description=__doc__)
     sub = root.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run an experiment from a YAML/JSON file or a preset")
     run.add_argument("config", help="config file or preset name (see 'qdframe list')")
-    run.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="override a field, e.g. generations=50 or descriptor.bins=256 (repeatable)")
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="override a field, e.g. generations=50 or descriptor.bins=256 (repeatable)",
+    )
     run.add_argument("--out", default=None, help="output directory (default: runs/<config name>)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(handler=command_run)
@@ -109,6 +125,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``qdframe`` command; returns the exit status."""
     arguments = parser().parse_args(argv)
     return arguments.handler(arguments)
 

@@ -9,7 +9,6 @@ exactly what to implement.
 from __future__ import annotations
 
 import abc
-
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -28,11 +27,13 @@ class ComponentConfig(BaseModel):
 
 
 class EnvConfig(ComponentConfig):
+    """Configures a task; registered under ``qdframe.envs``."""
+
     group: ClassVar[str] = "envs"
 
     @abc.abstractmethod
     def build(self) -> Env:
-        ...
+        """Make the task."""
 
 
 class PolicyConfig(ComponentConfig):
@@ -42,43 +43,58 @@ class PolicyConfig(ComponentConfig):
 
     @abc.abstractmethod
     def build(self, env: Env) -> Callable[[Key], Genotypes]:
-        ...
+        """A policy factory sized for ``env``'s observations and actions."""
 
 
 class ScorerConfig(ComponentConfig):
+    """Configures how policies are evaluated; registered under ``qdframe.scorers``."""
+
     group: ClassVar[str] = "scorers"
 
     @abc.abstractmethod
     def build(self, env: Env, *, key: Key) -> Scorer:
-        ...
+        """Make the scorer; ``key`` fixes anything drawn once per run (the start state)."""
 
 
 class DescriptorConfig(ComponentConfig):
+    """Configures a behaviour descriptor; registered under ``qdframe.descriptors``."""
+
     group: ClassVar[str] = "descriptors"
 
     @abc.abstractmethod
     def build(self, env: Env, *, key: Key) -> Descriptor:
-        ...
+        """Make the descriptor for ``env``; ``key`` seeds fixed randomness such as bin centroids."""
 
 
 class ArchiveConfig(ComponentConfig):
+    """Configures an archive; registered under ``qdframe.archives``."""
+
     group: ClassVar[str] = "archives"
 
     @abc.abstractmethod
     def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> Archive:
-        ...
+        """An empty archive for ``descriptor``'s space, storing genotypes shaped like the example."""
 
 
 class EmitterConfig(ComponentConfig):
+    """Configures an emitter; registered under ``qdframe.emitters``."""
+
     group: ClassVar[str] = "emitters"
 
     @abc.abstractmethod
     def build(self, batch_size: int) -> Emitter:
-        ...
+        """Make the emitter, proposing ``batch_size`` offspring per generation."""
 
 
 CONFIG_BASES: dict[str, type[ComponentConfig]] = {
     base.group: base
-    for base in (EnvConfig, PolicyConfig, ScorerConfig, DescriptorConfig, ArchiveConfig, EmitterConfig)
+    for base in (
+        EnvConfig,
+        PolicyConfig,
+        ScorerConfig,
+        DescriptorConfig,
+        ArchiveConfig,
+        EmitterConfig,
+    )
 }
 """The entry-point group suffix of each protocol and the base its configs derive from."""

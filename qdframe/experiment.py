@@ -69,17 +69,28 @@ class Experiment(BaseModel):
 
     def components(self) -> dict[str, ComponentConfig]:
         """The component configs by field name."""
-        return {name: getattr(self, name) for name in ("env", "scorer", "descriptor", "archive", "emitter", "policy")}
+        return {
+            name: getattr(self, name)
+            for name in ("env", "scorer", "descriptor", "archive", "emitter", "policy")
+        }
 
     def build(self) -> Assembly:
         """Build every component and the initial state (the first population scored)."""
-        keys = dict(zip(("start", "descriptor", "archive", "population", "run"), jax.random.split(jax.random.key(self.seed), 5)))
+        keys = dict(
+            zip(
+                ("start", "descriptor", "archive", "population", "run"),
+                jax.random.split(jax.random.key(self.seed), 5),
+                strict=True,
+            )
+        )
         env = self.env.build()
         make_policy = self.policy.build(env)
         descriptor = _build("descriptor", lambda: self.descriptor.build(env, key=keys["descriptor"]))
         population = eqx.filter_vmap(make_policy)(jax.random.split(keys["population"], self.batch_size))
         example = make_policy(keys["population"])
-        archive: Archive = _build("archive", lambda: self.archive.build(descriptor, example, key=keys["archive"]))
+        archive: Archive = _build(
+            "archive", lambda: self.archive.build(descriptor, example, key=keys["archive"])
+        )
         algorithm = MAPElites(
             scorer=self.scorer.build(env, key=keys["start"]),
             descriptor=descriptor,

@@ -73,10 +73,16 @@ class MAPElites(eqx.Module):
         )
         return state, archive.metrics(self.fitness_offset)
 
-    def run(self, state: QDState, generations: int) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
+    def run(
+        self, state: QDState, generations: int
+    ) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
         """``generations`` generations in one ``lax.scan``; metrics stacked per generation."""
         return jax.lax.scan(lambda s, _: self.step(s), state, length=generations)
 
 
 run_compiled = eqx.filter_jit(MAPElites.run, donate="all-except-first")
-"""``MAPElites.run`` compiled once per number of generations; the state's buffers are donated."""
+"""``MAPElites.run`` compiled once per number of generations.
+
+The state passed in is donated (its buffers are reused for the result, so the
+archive is updated in place): use the returned state, never the one passed in.
+"""

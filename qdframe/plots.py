@@ -45,8 +45,22 @@ def plot_arena(layout: Layout, paths: Sequence[np.ndarray], best: int, path: Pat
     if layout.goal is not None:
         half = layout.goal_size / 2
         gx, gy = layout.goal
-        axes.add_patch(Rectangle((gx - half, gy - half), 2 * half, 2 * half, color="tab:green", alpha=0.6, label="goal"))
-    axes.set(xlim=(x_min, x_max), ylim=(y_min, y_max), aspect="equal", title=f"{len(paths)} elites' paths")
+        axes.add_patch(
+            Rectangle(
+                (gx - half, gy - half),
+                2 * half,
+                2 * half,
+                color="tab:green",
+                alpha=0.6,
+                label="goal",
+            )
+        )
+    axes.set(
+        xlim=(x_min, x_max),
+        ylim=(y_min, y_max),
+        aspect="equal",
+        title=f"{len(paths)} elites' paths",
+    )
     axes.legend(loc="lower right")
     figure.savefig(path, dpi=120)
     plt.close(figure)

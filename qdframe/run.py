@@ -8,7 +8,6 @@ killed run keeps every finished chunk) and to update the progress bar.
 from __future__ import annotations
 
 import csv
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +41,7 @@ class RunResult:
 
     @property
     def best_fitness(self) -> float:
+        """The archive's best fitness after the last generation."""
         return float(self.metrics["max_fitness"][-1])
 
     @property
@@ -52,6 +52,7 @@ class RunResult:
 
 
 def run_experiment(experiment: Experiment, *, progress: bool = True) -> RunResult:
+    """Build ``experiment``, run its generations in compiled chunks, and write its results."""
     start = time.perf_counter()
     assembly = experiment.build()
     algorithm, state = assembly.algorithm, assembly.state
@@ -75,11 +76,14 @@ def run_experiment(experiment: Experiment, *, progress: bool = True) -> RunResul
         metrics["seconds"] = np.full(chunk, elapsed)
         rows.append(metrics)
         if writer is not None:
-            writer.writerows(zip(*(metrics[column] for column in METRIC_COLUMNS)))
+            writer.writerows(zip(*(metrics[column] for column in METRIC_COLUMNS), strict=True))
             csv_file.flush()
         done += chunk
         bar.update(chunk)
-        bar.set_postfix(best=f"{metrics['max_fitness'][-1]:.2f}", coverage=f"{100 * metrics['coverage'][-1]:.1f}%")
+        bar.set_postfix(
+            best=f"{metrics['max_fitness'][-1]:.2f}",
+            coverage=f"{100 * metrics['coverage'][-1]:.1f}%",
+        )
     bar.close()
     history = {name: np.concatenate([row[name] for row in rows]) for name in METRIC_COLUMNS}
     if out is not None:
@@ -106,8 +110,8 @@ def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list
     paths: list[np.ndarray] = []
     for begin in range(0, index.size, batch_size):
         chunk = index[begin : begin + batch_size]
-        padded = np.pad(chunk, (0, batch_size - chunk.size), mode="edge")
-        genotypes = jax.tree.map(lambda leaf: leaf[jnp.asarray(padded)], archive.genotypes)
+        padded = jnp.asarray(np.pad(chunk, (0, batch_size - chunk.size), mode="edge"))
+        genotypes = jax.tree.map(lambda leaf, rows=padded: leaf[rows], archive.genotypes)
         rollout = replay(genotypes, jax.random.key(0))
         positions = np.asarray(rollout.extras["position"])[:: rollout.repeats]
         mask = np.asarray(rollout.mask)[:: rollout.repeats]

@@ -56,16 +56,12 @@ class Rollout(eqx.Module):
 
     def next_observations(self) -> Float[Array, "batch time obs"]:
         """Observation after each step: the next step's, or the final one."""
-        return jnp.concatenate(
-            [self.observations[:, 1:], self.final_observations[:, None]], axis=1
-        )
+        return jnp.concatenate([self.observations[:, 1:], self.final_observations[:, None]], axis=1)
 
     def at_last_valid_step(self, values: Float[Array, "batch time *rest"]) -> Float[Array, "batch *rest"]:
         """Pick each rollout's entry of ``values`` at its last valid step."""
         index = self.lengths - 1
-        return jnp.take_along_axis(
-            values, index.reshape((-1,) + (1,) * (values.ndim - 1)), axis=1
-        ).squeeze(1)
+        return jnp.take_along_axis(values, index.reshape((-1,) + (1,) * (values.ndim - 1)), axis=1).squeeze(1)
 
     def per_policy(self, values: Float[Array, "batch *rest"]) -> Float[Array, "policies *rest"]:
         """Average per-rollout ``values`` over the ``repeats`` rollouts of each policy."""

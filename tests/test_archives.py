@@ -19,7 +19,10 @@ def empty() -> CVTArchive:
 
 
 fitness_values = st.one_of(
-    st.floats(-100, 100, width=32, allow_subnormal=False), st.just(float("nan")), st.just(float("inf")), st.just(float("-inf"))
+    st.floats(-100, 100, width=32, allow_subnormal=False),
+    st.just(float("nan")),
+    st.just(float("inf")),
+    st.just(float("-inf")),
 )
 
 

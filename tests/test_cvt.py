@@ -12,8 +12,16 @@ from qdframe.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
 
 @settings(max_examples=30, deadline=None)
 @given(
-    points=arrays(np.float32, st.tuples(st.integers(1, 40), st.just(3)), elements=st.floats(-2, 2, width=32, allow_subnormal=False)),
-    centroids=arrays(np.float32, st.tuples(st.integers(1, 12), st.just(3)), elements=st.floats(-2, 2, width=32, allow_subnormal=False)),
+    points=arrays(
+        np.float32,
+        st.tuples(st.integers(1, 40), st.just(3)),
+        elements=st.floats(-2, 2, width=32, allow_subnormal=False),
+    ),
+    centroids=arrays(
+        np.float32,
+        st.tuples(st.integers(1, 12), st.just(3)),
+        elements=st.floats(-2, 2, width=32, allow_subnormal=False),
+    ),
     chunk_size=st.integers(1, 16),
 )
 def test_nearest_centroid_matches_brute_force(points, centroids, chunk_size):

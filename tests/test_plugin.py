@@ -75,9 +75,7 @@ def plugin_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return target
 
 
-def _qdframe(
-    args: list[str], *, cwd: Path, pythonpath: Path | None
-) -> subprocess.CompletedProcess[str]:
+def _qdframe(args: list[str], *, cwd: Path, pythonpath: Path | None) -> subprocess.CompletedProcess[str]:
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     # the run is mostly compilation: cheaper XLA passes halve it on CPU, same results
     env["XLA_FLAGS"] = " ".join([env.get("XLA_FLAGS", ""), *FAST_COMPILE]).strip()
@@ -128,9 +126,7 @@ def test_mean_position_averages_valid_steps_and_repeats(monkeypatch: pytest.Monk
             [[-3.0, 0.5], [5.0, 5.0], [5.0, 5.0]],  # only the first step valid
         ]
     )
-    mask = jnp.asarray(
-        [[True, True, False], [True, True, True], [True, True, True], [True, False, False]]
-    )
+    mask = jnp.asarray([[True, True, False], [True, True, True], [True, True, True], [True, False, False]])
     batch, time = mask.shape
     rollout = Rollout(
         observations=jnp.zeros((batch, time, env.observation_size)),

@@ -62,8 +62,11 @@ class AbstractTessellatedArchive(eqx.Module):
         archive = eqx.tree_at(
             lambda a: (a.fitness, a.descriptors, a.genotypes),
             self,
-            (put(self.fitness, fitness), put(self.descriptors, descriptors),
-             jax.tree.map(put, self.genotypes, genotypes)),
+            (
+                put(self.fitness, fitness),
+                put(self.descriptors, descriptors),
+                jax.tree.map(put, self.genotypes, genotypes),
+            ),
         )
         return archive, status
 

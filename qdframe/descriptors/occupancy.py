@@ -95,7 +95,5 @@ class OccupancyConfig(DescriptorConfig):
             "state": env.observation_size,
             "action": env.action_size,
         }[self.parts]
-        bins = kmeans_centroids(
-            self.bins, -jnp.ones(dim), jnp.ones(dim), key=key, samples=self.samples
-        )
+        bins = kmeans_centroids(self.bins, -jnp.ones(dim), jnp.ones(dim), key=key, samples=self.samples)
         return Occupancy(bins=bins, parts=self.parts, chunk_size=self.chunk_size)

@@ -6,7 +6,6 @@ from typing import Literal
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 from pydantic import Field
 
 from ..config import EmitterConfig
@@ -39,10 +38,15 @@ class IsoLine(eqx.Module):
 
         def vary(x: jax.Array, y: jax.Array, k: Key) -> jax.Array:
             broadcast_line = line.reshape((-1,) + (1,) * (x.ndim - 1))
-            return x + self.iso_sigma * jax.random.normal(k, x.shape) + self.line_sigma * broadcast_line * (y - x)
+            return (
+                x
+                + self.iso_sigma * jax.random.normal(k, x.shape)
+                + self.line_sigma * broadcast_line * (y - x)
+            )
 
         return jax.tree.unflatten(
-            treedef, [vary(x, y, k) for x, y, k in zip(leaves, jax.tree.leaves(partners), iso_keys)]
+            treedef,
+            [vary(x, y, k) for x, y, k in zip(leaves, jax.tree.leaves(partners), iso_keys, strict=True)],
         )
 
     def tell(

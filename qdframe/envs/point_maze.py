@@ -2,7 +2,7 @@
 
 Pure JAX (no physics engine) and a Brax ``Env``, so Brax's wrappers and PPO run
 on it unchanged. The facts (walls, start, goal, reward, done) are those of the
-paper's QDax task, restated in ``shared/ENVIRONMENTS.md``.
+QDax task the paper used.
 """
 
 from __future__ import annotations

@@ -41,7 +41,8 @@ class MLPPolicy(eqx.Module):
         sizes = (observation_size, *hidden, action_size)
         keys = jax.random.split(key, len(sizes) - 1)
         self.layers = tuple(
-            eqx.nn.Linear(n_in, n_out, key=k) for n_in, n_out, k in zip(sizes[:-1], sizes[1:], keys)
+            eqx.nn.Linear(n_in, n_out, key=k)
+            for n_in, n_out, k in zip(sizes[:-1], sizes[1:], keys, strict=True)
         )
         self.activation = activation
 
@@ -61,8 +62,6 @@ class MLPConfig(PolicyConfig):
 
     def build(self, env: Env) -> Callable[[Key], MLPPolicy]:
         def make(key: Key) -> MLPPolicy:
-            return MLPPolicy(
-                env.observation_size, env.action_size, self.hidden, self.activation, key=key
-            )
+            return MLPPolicy(env.observation_size, env.action_size, self.hidden, self.activation, key=key)
 
         return make

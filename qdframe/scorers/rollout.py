@@ -61,6 +61,7 @@ class RolloutScorer(eqx.Module):
         (final, _), (obs, actions, rewards, dones, mask, info) = jax.lax.scan(
             one_step, (start, alive), length=self.env.episode_length
         )
+
         def time_major(x: jax.Array) -> jax.Array:
             return jnp.swapaxes(x, 0, 1)
 
@@ -85,6 +86,4 @@ class RolloutScorerConfig(ScorerConfig):
     repeats: PositiveInt = 1
 
     def build(self, env: Env, *, key: Key) -> RolloutScorer:
-        return RolloutScorer(
-            env=env, start_key=key, random_starts=self.random_starts, repeats=self.repeats
-        )
+        return RolloutScorer(env=env, start_key=key, random_starts=self.random_starts, repeats=self.repeats)

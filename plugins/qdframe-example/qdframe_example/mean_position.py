@@ -45,9 +45,7 @@ class MeanPosition(AbstractFixedDescriptor):
     def upper(self) -> Float[Array, " descriptor"]:
         return self.high
 
-    def __call__(
-        self, state: None, rollout: Rollout, *, key: Key
-    ) -> Float[Array, "batch descriptor"]:
+    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Float[Array, "batch descriptor"]:
         position = rollout.extras["position"]
         weight = rollout.mask.astype(position.dtype)[:, :, None]
         # a scorer marks at least the first step valid; the floor only guards the division

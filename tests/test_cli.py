@@ -1,0 +1,138 @@
+"""The command line: presets, overrides, listing, outputs, and an end-to-end run per preset."""
+
+import csv
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from qdframe import Experiment
+from qdframe.archive_io import ArchiveFileError, load_archive, save_archive
+from qdframe.cli import apply_override, load_raw, main, preset_names
+
+SMALL = {
+    "pointmaze-occupancy": ["descriptor.bins=16", "descriptor.samples=500", "archive.centroids=32"],
+    "pointmaze-custom": ["archive.centroids=32", "archive.samples=1000"],
+    "pointmaze-snapshots": ["descriptor.n=3", "archive.centroids=32", "archive.samples=1000"],
+    "pointmaze-random": ["archive.cells=[32]"],
+}
+
+
+def test_presets_are_the_four_point_maze_setups():
+    assert preset_names() == sorted(SMALL)
+    for name in preset_names():
+        Experiment.model_validate(load_raw(name))
+
+
+def test_overrides_follow_dotted_paths_and_parse_values():
+    raw = {"descriptor": {"name": "occupancy"}}
+    apply_override(raw, "descriptor.bins=256")
+    apply_override(raw, "policy.hidden=[32, 32]")
+    apply_override(raw, "generations=50")
+    assert raw == {
+        "descriptor": {"name": "occupancy", "bins": 256},
+        "policy": {"hidden": [32, 32]},
+        "generations": 50,
+    }
+    with pytest.raises(SystemExit, match="path=value"):
+        apply_override(raw, "generations")
+
+
+def test_unknown_config_names_the_presets():
+    with pytest.raises(SystemExit, match="pointmaze-occupancy"):
+        load_raw("no-such-preset")
+
+
+def test_list_prints_every_component_by_protocol(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for line in (
+        "envs:",
+        "descriptors:",
+        "archives:",
+        "emitters:",
+        "occupancy",
+        "iso-line",
+        "cvt",
+        "grid",
+    ):
+        assert line in out
+
+
+def test_invalid_override_exits_with_the_fields_path(capsys, tmp_path):
+    assert main(["run", "pointmaze-occupancy", "--set", "descriptor.bins=-1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "descriptor.occupancy.bins" in err and "greater than 0" in err
+    assert not (tmp_path / "metrics.csv").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", sorted(SMALL))
+def test_each_preset_runs_end_to_end_and_writes_its_results(preset, tmp_path, capsys):
+    settings = [
+        "generations=4",
+        "log_every=2",
+        "batch_size=8",
+        "env.episode_length=30",
+        *SMALL[preset],
+    ]
+    arguments = ["run", preset, "--out", str(tmp_path), "--quiet"]
+    for setting in settings:
+        arguments += ["--set", setting]
+    assert main(arguments) == 0
+    assert "best fitness" in capsys.readouterr().out
+    with (tmp_path / "metrics.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0]) == [
+        "generation",
+        "max_fitness",
+        "mean_fitness",
+        "qd_score",
+        "coverage",
+        "seconds",
+    ]
+    assert [int(row["generation"]) for row in rows] == [1, 2, 3, 4]
+    assert all(float(row["seconds"]) > 0 for row in rows)
+    best = [float(row["max_fitness"]) for row in rows]
+    assert best == sorted(best)
+    config = json.loads((tmp_path / "config.json").read_text())
+    experiment = Experiment.model_validate(config)
+    assert experiment.generations == 4
+    for picture in ("progress.png", "arena.png"):
+        assert (tmp_path / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The archive file loads back into the archive this config builds.
+    built = experiment.build().state.archive
+    loaded = load_archive(tmp_path / "archive.npz", built)
+    assert int(loaded.filled.sum()) > 0
+    assert float(np.max(np.asarray(loaded.fitness))) == pytest.approx(float(rows[-1]["max_fitness"]))
+
+
+def test_archive_files_refuse_another_structure(tmp_path):
+    small = (
+        Experiment.model_validate(
+            {
+                "batch_size": 4,
+                "descriptor": {"name": "random"},
+                "archive": {"name": "grid", "cells": [8]},
+            }
+        )
+        .build()
+        .state.archive
+    )
+    save_archive(tmp_path / "a.npz", small)
+    other = jax.tree.map(lambda x: x, small)
+    np.testing.assert_array_equal(load_archive(tmp_path / "a.npz", other).fitness, small.fitness)
+    bigger = (
+        Experiment.model_validate(
+            {
+                "batch_size": 4,
+                "descriptor": {"name": "random"},
+                "archive": {"name": "grid", "cells": [9]},
+            }
+        )
+        .build()
+        .state.archive
+    )
+    with pytest.raises(ArchiveFileError, match="shape"):
+        load_archive(tmp_path / "a.npz", bigger)

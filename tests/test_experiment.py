@@ -1,0 +1,86 @@
+"""Experiment validation: errors name the field and the allowed values, before any compile."""
+
+import pytest
+from pydantic import ValidationError
+
+from qdframe import Experiment
+
+
+def problems(config: dict) -> list[dict]:
+    with pytest.raises(ValidationError) as caught:
+        Experiment.model_validate(config)
+    return caught.value.errors()
+
+
+def test_defaults_are_the_papers_occupancy_setup():
+    experiment = Experiment()
+    assert experiment.env.name == "point-maze" and experiment.batch_size == 128
+    assert (experiment.descriptor.name, experiment.descriptor.bins) == ("occupancy", 501)
+    assert (experiment.archive.name, experiment.archive.centroids) == ("cvt", 1001)
+    assert (experiment.emitter.iso_sigma, experiment.emitter.line_sigma) == (0.005, 0.05)
+
+
+def test_an_unknown_component_name_lists_the_known_ones():
+    [problem] = problems({"descriptor": {"name": "nope"}})
+    assert problem["loc"] == ("descriptor",)
+    for known in ("last-position", "occupancy", "random", "snapshots"):
+        assert known in problem["msg"]
+
+
+def test_a_bad_option_is_reported_at_its_path():
+    [problem] = problems({"descriptor": {"name": "occupancy", "bins": -3}})
+    assert problem["loc"] == ("descriptor", "occupancy", "bins")
+    assert "greater than 0" in problem["msg"]
+
+
+def test_a_bad_choice_lists_the_allowed_values():
+    [problem] = problems({"descriptor": {"name": "occupancy", "parts": "everything"}})
+    assert problem["loc"][-1] == "parts"
+    assert all(part in problem["msg"] for part in ("state-action", "state", "action"))
+
+
+@pytest.mark.parametrize(
+    ("config", "where"),
+    [
+        ({"generationz": 3}, ("generationz",)),
+        ({"archive": {"name": "cvt", "centriods": 10}}, ("archive", "cvt", "centriods")),
+    ],
+)
+def test_unknown_keys_are_refused(config, where):
+    [problem] = problems(config)
+    assert problem["loc"] == where and problem["type"] == "extra_forbidden"
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        {"batch_size": 0},
+        {"generations": -5},
+        {"batch_size": "many"},
+        {"policy": {"name": "mlp", "hidden": [64, 0]}},
+        {"env": {"name": "point-maze", "episode_length": 0}},
+        {"descriptor": {"name": "occupancy", "bins": 600, "samples": 500}},
+        {"archive": {"name": "cvt", "centroids": 2000, "samples": 1000}},
+        {"emitter": {"name": "iso-line", "iso_sigma": -1.0}},
+    ],
+)
+def test_invalid_values_fail_validation(config):
+    assert problems(config)
+
+
+def test_an_incompatible_combination_fails_at_build_naming_the_field():
+    experiment = Experiment.model_validate(
+        {
+            "descriptor": {"name": "occupancy", "bins": 8, "samples": 100},
+            "archive": {"name": "grid"},
+        }
+    )
+    with pytest.raises(ValueError, match="^archive: a grid cannot tessellate the simplex"):
+        experiment.build()
+
+
+def test_configs_round_trip_through_json(tmp_path):
+    experiment = Experiment.model_validate({"descriptor": {"name": "snapshots", "n": 4}, "seed": 3})
+    path = tmp_path / "config.json"
+    path.write_text(experiment.model_dump_json())
+    assert Experiment.from_file(path) == experiment

@@ -1,0 +1,61 @@
+"""The MAP-Elites loop: scanned generations, metrics, monotone progress, jit."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from qdframe import Experiment
+from qdframe.map_elites import run_compiled
+
+
+@pytest.fixture(scope="module")
+def assembly():
+    experiment = Experiment.model_validate(
+        {
+            "batch_size": 16,
+            "env": {"name": "point-maze", "episode_length": 40},
+            "descriptor": {"name": "last-position"},
+            "archive": {"name": "cvt", "centroids": 64, "samples": 2000},
+            "policy": {"name": "mlp", "hidden": [8]},
+        }
+    )
+    return experiment.build()
+
+
+def copy(state):
+    """A copy of ``state``: ``run_compiled`` donates (and so deletes) the state it is given."""
+    return jax.tree.map(jnp.copy, state)
+
+
+def test_generations_scan_with_metrics_for_each(assembly):
+    state, metrics = run_compiled(assembly.algorithm, copy(assembly.state), 6)
+    assert int(state.generation) == 6
+    assert set(metrics) == {"max_fitness", "mean_fitness", "qd_score", "coverage"}
+    assert all(np.asarray(value).shape == (6,) for value in metrics.values())
+    # An elitist archive never loses a niche nor its best score.
+    assert np.all(np.diff(np.asarray(metrics["coverage"])) >= 0)
+    assert np.all(np.diff(np.asarray(metrics["max_fitness"])) >= 0)
+    assert np.all(np.diff(np.asarray(metrics["qd_score"])) >= 0)
+
+
+def test_chunks_continue_where_the_last_one_stopped(assembly):
+    one_go, _ = run_compiled(assembly.algorithm, copy(assembly.state), 4)
+    first, _ = run_compiled(assembly.algorithm, copy(assembly.state), 2)
+    second, _ = run_compiled(assembly.algorithm, first, 2)
+    np.testing.assert_array_equal(one_go.archive.fitness, second.archive.fitness)
+    for a, b in zip(
+        jax.tree.leaves(one_go.archive.genotypes), jax.tree.leaves(second.archive.genotypes), strict=True
+    ):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_generation_is_one_compiled_program_without_host_calls(assembly):
+    text = (
+        eqx.filter_jit(lambda algorithm, state: algorithm.step(state))
+        .lower(assembly.algorithm, assembly.state)
+        .as_text()
+    )
+    assert "while" in text  # the rollout's scan is inside the same program
+    assert "callback" not in text  # and nothing in it calls back to Python

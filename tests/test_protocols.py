@@ -1,0 +1,65 @@
+"""Every registered component implements its protocol; occupancy memory stays bounded."""
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+from qdframe import Archive, Descriptor, Emitter, Env, Scorer
+from qdframe.descriptors.occupancy import Occupancy
+from qdframe.registry import RegistryError, components, lookup
+from qdframe.types import Rollout
+
+KEY = jax.random.key(0)
+ENV = lookup("envs", "point-maze")().build()
+
+
+@pytest.mark.parametrize("name", sorted(components("descriptors")))
+def test_descriptors_implement_the_protocol(name):
+    options = {"occupancy": {"bins": 8, "samples": 100}}.get(name, {})
+    descriptor = lookup("descriptors", name)(**options).build(ENV, key=KEY)
+    assert isinstance(descriptor, Descriptor)
+    assert descriptor.lower.shape == descriptor.upper.shape == (descriptor.size,)
+
+
+@pytest.mark.parametrize("name", sorted(components("archives")))
+def test_archives_implement_the_protocol(name):
+    descriptor = lookup("descriptors", "last-position")().build(ENV, key=KEY)
+    options = {"cvt": {"centroids": 8, "samples": 100}, "grid": {"cells": [3, 3]}}[name]
+    archive = lookup("archives", name)(**options).build(descriptor, {"w": jnp.zeros(2)}, key=KEY)
+    assert isinstance(archive, Archive)
+    assert not archive.filled.any()
+
+
+def test_env_scorer_and_emitter_implement_their_protocols():
+    assert isinstance(ENV, Env)
+    assert isinstance(lookup("scorers", "rollout")().build(ENV, key=KEY), Scorer)
+    assert isinstance(lookup("emitters", "iso-line")().build(16), Emitter)
+
+
+def test_unknown_names_list_the_known_ones():
+    with pytest.raises(RegistryError, match="known: last-position, occupancy, random, snapshots"):
+        lookup("descriptors", "nope")
+    with pytest.raises(RegistryError, match="unknown component group"):
+        components("widgets")
+
+
+def test_occupancy_memory_is_bounded_on_ant_maze_sized_rollouts():
+    """3000 steps x 128 rollouts x (101 + 8) dims x 501 bins, compiled but never run."""
+    batch, time, obs, action, bins = 128, 3000, 101, 8, 501
+    descriptor = Occupancy(bins=jnp.zeros((bins, obs + action)), chunk_size=1024)
+    rollout = jax.eval_shape(  # shapes only: nothing of this size is allocated
+        lambda: Rollout(
+            observations=jnp.zeros((batch, time, obs)),
+            actions=jnp.zeros((batch, time, action)),
+            rewards=jnp.zeros((batch, time)),
+            dones=jnp.zeros((batch, time), dtype=bool),
+            mask=jnp.ones((batch, time), dtype=bool),
+            final_observations=jnp.zeros((batch, obs)),
+            extras={},
+        )
+    )
+    compiled = jax.jit(lambda d, r: d(None, r, key=KEY)).lower(descriptor, rollout).compile()
+    temporary = compiled.memory_analysis().temp_size_in_bytes
+    all_distances = batch * time * bins * 4
+    # The squashed points themselves (~170 MB) are the floor; all distances would be 770 MB.
+    assert temporary < 0.4 * all_distances, f"{temporary / 2**20:.0f} MiB of temporaries"
