@@ -3,7 +3,6 @@
 import csv
 import json
 
-import jax
 import numpy as np
 import pytest
 
@@ -108,31 +107,22 @@ def test_each_preset_runs_end_to_end_and_writes_its_results(preset, tmp_path, ca
     assert float(np.max(np.asarray(loaded.fitness))) == pytest.approx(float(rows[-1]["max_fitness"]))
 
 
+def grid_archive(cells: int):
+    """The initial archive of a small random-niching experiment with ``cells`` niches."""
+    config = {
+        "batch_size": 4,
+        "descriptor": {"name": "random"},
+        "archive": {"name": "grid", "cells": [cells]},
+    }
+    return Experiment.model_validate(config).build().state.archive
+
+
 def test_archive_files_refuse_another_structure(tmp_path):
-    small = (
-        Experiment.model_validate(
-            {
-                "batch_size": 4,
-                "descriptor": {"name": "random"},
-                "archive": {"name": "grid", "cells": [8]},
-            }
-        )
-        .build()
-        .state.archive
-    )
+    small = grid_archive(8)
     save_archive(tmp_path / "a.npz", small)
-    other = jax.tree.map(lambda x: x, small)
-    np.testing.assert_array_equal(load_archive(tmp_path / "a.npz", other).fitness, small.fitness)
-    bigger = (
-        Experiment.model_validate(
-            {
-                "batch_size": 4,
-                "descriptor": {"name": "random"},
-                "archive": {"name": "grid", "cells": [9]},
-            }
-        )
-        .build()
-        .state.archive
-    )
+    np.testing.assert_array_equal(load_archive(tmp_path / "a.npz", small).fitness, small.fitness)
     with pytest.raises(ArchiveFileError, match="shape"):
-        load_archive(tmp_path / "a.npz", bigger)
+        load_archive(tmp_path / "a.npz", grid_archive(9))
+    np.savez(tmp_path / "old.npz", __format_version__=np.asarray(0))
+    with pytest.raises(ArchiveFileError, match="format version 0"):
+        load_archive(tmp_path / "old.npz", small)

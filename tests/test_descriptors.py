@@ -86,7 +86,7 @@ def test_last_position_is_the_position_at_the_last_valid_step_clipped():
     positions = np.array([[[0.1, 0.2], [0.3, 0.4], [9.0, 9.0]], [[0.5, 0.5], [5.0, -5.0], [0.0, 0.0]]])
     mask = prefix_mask([2, 2], 3)
     rollout = make_rollout(np.zeros((2, 3, 2)), np.zeros((2, 3, 2)), mask, positions=positions)
-    descriptor = LastPosition(low=-jnp.ones(2), high=jnp.ones(2))
+    descriptor = LastPosition(lower=-jnp.ones(2), upper=jnp.ones(2))
     np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [[0.3, 0.4], [1.0, -1.0]])
 
 

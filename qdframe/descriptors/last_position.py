@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import jax.numpy as jnp
 from jaxtyping import Array, Float
@@ -19,28 +19,13 @@ class LastPosition(AbstractFixedDescriptor):
     Averaged over a policy's repeats when it was rolled out several times.
     """
 
-    low: Float[Array, " descriptor"]
-    high: Float[Array, " descriptor"]
-
-    @property
-    def size(self) -> int:
-        return self.low.shape[0]
-
-    @property
-    def space(self) -> Literal["box"]:
-        return "box"
-
-    @property
-    def lower(self) -> Float[Array, " descriptor"]:
-        return self.low
-
-    @property
-    def upper(self) -> Float[Array, " descriptor"]:
-        return self.high
+    lower: Float[Array, " descriptor"]
+    upper: Float[Array, " descriptor"]
+    space: ClassVar[Literal["box"]] = "box"
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         final = rollout.at_last_valid_step(rollout.extras["position"])
-        return jnp.clip(rollout.per_policy(final), self.low[None, :], self.high[None, :])
+        return jnp.clip(rollout.per_policy(final), self.lower[None, :], self.upper[None, :])
 
 
 class LastPositionConfig(DescriptorConfig):
@@ -52,4 +37,4 @@ class LastPositionConfig(DescriptorConfig):
         if "position" not in env.rollout_extras:
             raise ValueError(f"task {type(env).__name__} records no 'position' for last-position")
         low, high = env.position_bounds
-        return LastPosition(low=jnp.asarray(low), high=jnp.asarray(high))
+        return LastPosition(lower=jnp.asarray(low), upper=jnp.asarray(high))

@@ -8,7 +8,7 @@ measure, a point on the probability simplex of M coordinates (section 3.2).
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import equinox as eqx
 import jax
@@ -34,24 +34,16 @@ class Occupancy(AbstractFixedDescriptor):
     """
 
     bins: Float[Array, "bins dim"]
-    parts: Parts = eqx.field(static=True, default="state-action")
-    chunk_size: int = eqx.field(static=True, default=1024)
+    parts: Parts = eqx.field(static=True)
+    chunk_size: int = eqx.field(static=True)
+    lower: Float[Array, " descriptor"]
+    upper: Float[Array, " descriptor"]
+    space: ClassVar[Literal["simplex"]] = "simplex"
 
-    @property
-    def size(self) -> int:
-        return self.bins.shape[0]
-
-    @property
-    def space(self) -> Literal["simplex"]:
-        return "simplex"
-
-    @property
-    def lower(self) -> Float[Array, " descriptor"]:
-        return jnp.zeros(self.size)
-
-    @property
-    def upper(self) -> Float[Array, " descriptor"]:
-        return jnp.ones(self.size)
+    def __init__(self, bins: Float[Array, "bins dim"], parts: Parts = "state-action", chunk_size: int = 1024):
+        self.bins, self.parts, self.chunk_size = bins, parts, chunk_size
+        self.lower = jnp.zeros(bins.shape[0])
+        self.upper = jnp.ones(bins.shape[0])
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         points = jnp.tanh(_select(rollout, self.parts))

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
@@ -23,27 +22,17 @@ class RandomNiche(AbstractFixedDescriptor):
     no niche protects any particular behaviour (section 3.4).
     """
 
-    k: int = eqx.field(static=True, default=1)
+    lower: Float[Array, " descriptor"]
+    upper: Float[Array, " descriptor"]
+    space: ClassVar[Literal["box"]] = "box"
 
-    @property
-    def size(self) -> int:
-        return self.k
-
-    @property
-    def space(self) -> Literal["box"]:
-        return "box"
-
-    @property
-    def lower(self) -> Float[Array, " descriptor"]:
-        return jnp.zeros(self.k)
-
-    @property
-    def upper(self) -> Float[Array, " descriptor"]:
-        return jnp.ones(self.k)
+    def __init__(self, k: int = 1):
+        self.lower = jnp.zeros(k)
+        self.upper = jnp.ones(k)
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         policies = rollout.observations.shape[0] // rollout.repeats
-        return jax.random.uniform(key, (policies, self.k))
+        return jax.random.uniform(key, (policies, self.size))
 
 
 class RandomConfig(DescriptorConfig):

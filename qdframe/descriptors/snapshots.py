@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -24,23 +24,14 @@ class Snapshots(AbstractFixedDescriptor):
     """
 
     n: int = eqx.field(static=True)
-    observation_size: int = eqx.field(static=True)
+    lower: Float[Array, " descriptor"]
+    upper: Float[Array, " descriptor"]
+    space: ClassVar[Literal["box"]] = "box"
 
-    @property
-    def size(self) -> int:
-        return self.n * self.observation_size
-
-    @property
-    def space(self) -> Literal["box"]:
-        return "box"
-
-    @property
-    def lower(self) -> Float[Array, " descriptor"]:
-        return -jnp.ones(self.size)
-
-    @property
-    def upper(self) -> Float[Array, " descriptor"]:
-        return jnp.ones(self.size)
+    def __init__(self, n: int, observation_size: int):
+        self.n = n
+        self.lower = -jnp.ones(n * observation_size)
+        self.upper = jnp.ones(n * observation_size)
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         # Integer arithmetic: step i ends segment i of n equal parts of the valid steps.

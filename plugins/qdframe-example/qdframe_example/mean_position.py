@@ -9,7 +9,7 @@ archives (CVT, grid) apply unchanged.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import jax.numpy as jnp
 from jaxtyping import Array, Float
@@ -26,24 +26,9 @@ class MeanPosition(AbstractFixedDescriptor):
     Averaged over a policy's repeats when it was rolled out several times.
     """
 
-    low: Float[Array, " descriptor"]
-    high: Float[Array, " descriptor"]
-
-    @property
-    def size(self) -> int:
-        return self.low.shape[0]
-
-    @property
-    def space(self) -> Literal["box"]:
-        return "box"
-
-    @property
-    def lower(self) -> Float[Array, " descriptor"]:
-        return self.low
-
-    @property
-    def upper(self) -> Float[Array, " descriptor"]:
-        return self.high
+    lower: Float[Array, " descriptor"]
+    upper: Float[Array, " descriptor"]
+    space: ClassVar[Literal["box"]] = "box"
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Float[Array, "batch descriptor"]:
         position = rollout.extras["position"]
@@ -52,7 +37,7 @@ class MeanPosition(AbstractFixedDescriptor):
         count = jnp.maximum(jnp.sum(weight, axis=1), 1.0)
         mean = jnp.sum(position * weight, axis=1) / count
         # explicit leading axis: qdframe's tests run with rank promotion set to "raise"
-        return jnp.clip(rollout.per_policy(mean), self.low[None, :], self.high[None, :])
+        return jnp.clip(rollout.per_policy(mean), self.lower[None, :], self.upper[None, :])
 
 
 class MeanPositionConfig(DescriptorConfig):
@@ -64,4 +49,4 @@ class MeanPositionConfig(DescriptorConfig):
         if "position" not in env.rollout_extras:
             raise ValueError(f"task {type(env).__name__} records no 'position' for mean-position")
         low, high = env.position_bounds
-        return MeanPosition(low=jnp.asarray(low), high=jnp.asarray(high))
+        return MeanPosition(lower=jnp.asarray(low), upper=jnp.asarray(high))
