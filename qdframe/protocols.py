@@ -28,25 +28,57 @@ class Env(Protocol):
     records after each step (``"position"`` at least, for ``last-position``).
     """
 
-    def reset(self, rng: Key) -> State: ...
-    def step(self, state: State, action: Float[Array, " action"]) -> State: ...
+    def reset(self, rng: Key) -> State:
+        """Start an episode."""
+        ...
+
+    def step(self, state: State, action: Float[Array, " action"]) -> State:
+        """Advance one step."""
+        ...
+
     @property
-    def observation_size(self) -> int: ...
+    def observation_size(self) -> int:
+        """Size of an observation."""
+        ...
+
     @property
-    def action_size(self) -> int: ...
+    def action_size(self) -> int:
+        """Size of an action."""
+        ...
+
     @property
-    def episode_length(self) -> int: ...
+    def episode_length(self) -> int:
+        """Steps per rollout."""
+        ...
+
     @property
-    def solved_threshold(self) -> float: ...
+    def solved_threshold(self) -> float:
+        """Best fitness from which the task counts as solved."""
+        ...
+
     @property
-    def fitness_offset(self) -> float: ...
+    def fitness_offset(self) -> float:
+        """Subtracted from each elite's fitness in the QD score, so that filled niches count positively."""
+        ...
+
     @property
-    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]: ...
+    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """``(low, high)`` of the ``position`` extra (the custom descriptor's box)."""
+        ...
+
     @property
-    def rollout_extras(self) -> tuple[str, ...]: ...
+    def rollout_extras(self) -> tuple[str, ...]:
+        """Names of the ``state.info`` entries recorded after each step."""
+        ...
+
     @property
-    def layout(self) -> Layout | None: ...
-    def fitness(self, rollout: Rollout) -> Float[Array, " batch"]: ...
+    def layout(self) -> Layout | None:
+        """The floor plan for plots, or ``None``."""
+        ...
+
+    def fitness(self, rollout: Rollout) -> Float[Array, " batch"]:
+        """The archive's score of each rollout."""
+        ...
 
 
 @runtime_checkable
@@ -70,13 +102,25 @@ class Descriptor(Protocol):
     """
 
     @property
-    def size(self) -> int: ...
+    def size(self) -> int:
+        """Number of descriptor coordinates."""
+        ...
+
     @property
-    def space(self) -> Literal["box", "simplex"]: ...
+    def space(self) -> Literal["box", "simplex"]:
+        """``box`` or ``simplex``."""
+        ...
+
     @property
-    def lower(self) -> Float[Array, " descriptor"]: ...
+    def lower(self) -> Float[Array, " descriptor"]:
+        """Lower bound per coordinate."""
+        ...
+
     @property
-    def upper(self) -> Float[Array, " descriptor"]: ...
+    def upper(self) -> Float[Array, " descriptor"]:
+        """Upper bound per coordinate."""
+        ...
+
     def init(self, *, key: Key) -> PyTree:
         """The learned state at the start of a run."""
         ...
@@ -105,7 +149,10 @@ class Archive(Protocol):
     genotypes: Genotypes
 
     @property
-    def filled(self) -> Bool[Array, " niche"]: ...
+    def filled(self) -> Bool[Array, " niche"]:
+        """Which niches hold an elite."""
+        ...
+
     def add(
         self, genotypes: Genotypes, descriptors: Descriptors, fitness: Fitness
     ) -> tuple[Archive, AddStatus]:
@@ -130,7 +177,10 @@ class Emitter(Protocol):
     """
 
     @property
-    def batch_size(self) -> int: ...
+    def batch_size(self) -> int:
+        """Offspring per ``ask``."""
+        ...
+
     def init(self, archive: Archive, *, key: Key) -> PyTree:
         """The emitter's state once the initial population is in ``archive``."""
         ...

@@ -33,15 +33,18 @@ class AbstractTessellatedArchive(eqx.Module):
 
     @property
     def size(self) -> int:
+        """Number of niches."""
         return self.fitness.shape[0]
 
     @property
     def filled(self) -> Bool[Array, " niche"]:
+        """Which niches hold an elite."""
         return self.fitness > -jnp.inf
 
     def add(
         self, genotypes: Genotypes, descriptors: Descriptors, fitness: Fitness
     ) -> tuple[AbstractTessellatedArchive, AddStatus]:
+        """Insert a batch; returns the new archive and each candidate's `AddStatus`."""
         batch = fitness.shape[0]
         valid = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(descriptors), axis=1)
         niche = jnp.where(valid, self.niche_of(jnp.where(valid[:, None], descriptors, 0.0)), self.size)

@@ -29,6 +29,7 @@ class CVTArchive(AbstractTessellatedArchive):
         )
 
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
+        """The nearest centroid of each descriptor."""
         return nearest_centroid(descriptors, self.centroids)
 
 
@@ -59,6 +60,7 @@ class CVTArchiveConfig(ArchiveConfig):
         return self
 
     def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> CVTArchive:
+        """An empty CVT archive whose centroids come from the chosen generator."""
         generator = self.generator
         if generator == "auto":
             generator = "dirichlet" if descriptor.space == "simplex" else "kmeans"

@@ -44,6 +44,7 @@ class GridArchive(AbstractTessellatedArchive):
         )
 
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
+        """The flat index of each descriptor's (clipped) grid cell."""
         cells = jnp.asarray(self.cells)[None, :]
         unit = (descriptors - self.low[None, :]) / (self.high - self.low)[None, :]
         index = jnp.clip(jnp.floor(unit * cells.astype(unit.dtype)).astype(jnp.int32), 0, cells - 1)
@@ -57,6 +58,7 @@ class GridArchiveConfig(ArchiveConfig):
     cells: tuple[PositiveInt, ...] = Field(default=(1001,), min_length=1)
 
     def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> GridArchive:
+        """An empty grid over the descriptor's box."""
         if descriptor.space == "simplex":
             raise ValueError("a grid cannot tessellate the simplex of an occupancy descriptor; use 'cvt'")
         return GridArchive(descriptor.lower, descriptor.upper, self.cells, genotype_example)

@@ -24,6 +24,7 @@ class LastPosition(AbstractFixedDescriptor):
     space: ClassVar[Literal["box"]] = "box"
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+        """Final positions, one row per policy."""
         final = rollout.at_last_valid_step(rollout.extras["position"])
         return jnp.clip(rollout.per_policy(final), self.lower[None, :], self.upper[None, :])
 
@@ -34,6 +35,7 @@ class LastPositionConfig(DescriptorConfig):
     name: Literal["last-position"] = "last-position"
 
     def build(self, env: Env, *, key: Key) -> LastPosition:
+        """The descriptor bounded by the task's position bounds."""
         if "position" not in env.rollout_extras:
             raise ValueError(f"task {type(env).__name__} records no 'position' for last-position")
         low, high = env.position_bounds

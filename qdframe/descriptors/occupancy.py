@@ -46,6 +46,7 @@ class Occupancy(AbstractFixedDescriptor):
         self.upper = jnp.ones(bins.shape[0])
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+        """Occupancy histograms, one row per policy, each summing to 1."""
         points = jnp.tanh(_select(rollout, self.parts))
         batch, time, dim = points.shape
         bin_index = nearest_centroid(
@@ -82,6 +83,7 @@ class OccupancyConfig(DescriptorConfig):
         return self
 
     def build(self, env: Env, *, key: Key) -> Occupancy:
+        """Bins from k-means over uniform samples of the squashed cube of the chosen parts."""
         dim = {
             "state-action": env.observation_size + env.action_size,
             "state": env.observation_size,

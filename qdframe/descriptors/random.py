@@ -31,6 +31,7 @@ class RandomNiche(AbstractFixedDescriptor):
         self.upper = jnp.ones(k)
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+        """Uniform draws, one row per policy."""
         policies = rollout.observations.shape[0] // rollout.repeats
         return jax.random.uniform(key, (policies, self.size))
 
@@ -42,4 +43,5 @@ class RandomConfig(DescriptorConfig):
     k: PositiveInt = 1
 
     def build(self, env: Env, *, key: Key) -> RandomNiche:
+        """The random-niche descriptor with ``k`` coordinates."""
         return RandomNiche(k=self.k)

@@ -35,6 +35,7 @@ class Snapshots(AbstractFixedDescriptor):
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         # Integer arithmetic: step i ends segment i of n equal parts of the valid steps.
+        """Flattened snapshots, one row per policy."""
         segment_ends = rollout.lengths[:, None] * jnp.arange(1, self.n + 1)[None, :] // self.n
         steps = jnp.maximum(segment_ends - 1, 0)
         states = jnp.take_along_axis(rollout.next_observations(), steps[:, :, None], axis=1)
@@ -49,4 +50,5 @@ class SnapshotsConfig(DescriptorConfig):
     n: PositiveInt = 10
 
     def build(self, env: Env, *, key: Key) -> Snapshots:
+        """Snapshots sized for the task's observations."""
         return Snapshots(n=self.n, observation_size=env.observation_size)

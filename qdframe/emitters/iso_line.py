@@ -26,9 +26,11 @@ class IsoLine(eqx.Module):
     line_sigma: float = eqx.field(static=True, default=0.05)
 
     def init(self, archive: Archive, *, key: Key) -> None:
+        """Stateless: ``None``."""
         return None
 
     def ask(self, state: None, archive: Archive, *, key: Key) -> Genotypes:
+        """``batch_size`` offspring of uniformly drawn elites."""
         parents_key, partners_key, iso_key, line_key = jax.random.split(key, 4)
         parents = archive.sample(self.batch_size, key=parents_key)
         partners = archive.sample(self.batch_size, key=partners_key)
@@ -59,6 +61,7 @@ class IsoLine(eqx.Module):
         *,
         key: Key,
     ) -> None:
+        """Stateless: ``None``."""
         return None
 
 
@@ -70,4 +73,5 @@ class IsoLineConfig(EmitterConfig):
     line_sigma: float = Field(default=0.05, ge=0.0)
 
     def build(self, batch_size: int) -> IsoLine:
+        """The emitter for ``batch_size`` offspring per generation."""
         return IsoLine(batch_size=batch_size, iso_sigma=self.iso_sigma, line_sigma=self.line_sigma)

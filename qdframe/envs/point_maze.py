@@ -56,6 +56,7 @@ class PointMaze(eqx.Module, BraxEnv):
         )
 
     def step(self, state: State, action: Float[Array, " 2"]) -> State:
+        """Move, stop at walls, clip, reward and check the goal."""
         old = state.obs
         new = old + jnp.clip(action, -1.0, 1.0) * STEP_SCALE
         for wall in WALLS:
@@ -74,34 +75,42 @@ class PointMaze(eqx.Module, BraxEnv):
 
     @property
     def observation_size(self) -> int:
+        """2: the position."""
         return 2
 
     @property
     def action_size(self) -> int:
+        """2: the move."""
         return 2
 
     @property
     def backend(self) -> str:
+        """Pure JAX, no physics pipeline."""
         return "jax"
 
     @property
     def solved_threshold(self) -> float:
+        """-30: the best fitness of a policy that passed both walls."""
         return -30.0
 
     @property
     def fitness_offset(self) -> float:
+        """The paper's QD-score offset, -444.81."""
         return -444.81
 
     @property
     def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The arena, [-1, 1]^2."""
         return (-1.0, -1.0), (1.0, 1.0)
 
     @property
     def rollout_extras(self) -> tuple[str, ...]:
+        """The position after each step."""
         return ("position",)
 
     @property
     def layout(self) -> Layout:
+        """Walls and goal, for plots."""
         return Layout(bounds=(-1.0, 1.0, -1.0, 1.0), walls=WALLS, goal=GOAL, goal_size=GOAL_SIZE)
 
     def fitness(self, rollout: Rollout) -> Float[Array, " batch"]:
@@ -138,4 +147,5 @@ class PointMazeConfig(EnvConfig):
     episode_length: PositiveInt = 200
 
     def build(self) -> PointMaze:
+        """The task."""
         return PointMaze(episode_length=self.episode_length)

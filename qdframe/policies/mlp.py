@@ -47,6 +47,7 @@ class MLPPolicy(eqx.Module):
         self.activation = activation
 
     def __call__(self, observation: Float[Array, " obs"]) -> Float[Array, " action"]:
+        """The action for one observation."""
         hidden = observation
         for layer in self.layers[:-1]:
             hidden = ACTIVATIONS[self.activation](layer(hidden))
@@ -61,6 +62,8 @@ class MLPConfig(PolicyConfig):
     activation: Literal["relu", "tanh"] = "relu"
 
     def build(self, env: Env) -> Callable[[Key], MLPPolicy]:
+        """A factory of MLPs sized for the task."""
+
         def make(key: Key) -> MLPPolicy:
             return MLPPolicy(env.observation_size, env.action_size, self.hidden, self.activation, key=key)
 

@@ -31,6 +31,7 @@ class RolloutScorer(eqx.Module):
     repeats: int = eqx.field(static=True, default=1)
 
     def __call__(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Rollout]:
+        """Fitness per policy (mean over repeats) and the full `Rollout`."""
         policies = jax.tree.map(lambda leaf: jnp.repeat(leaf, self.repeats, axis=0), genotypes)
         n = jax.tree.leaves(policies)[0].shape[0]
         if self.random_starts:
@@ -86,4 +87,5 @@ class RolloutScorerConfig(ScorerConfig):
     repeats: PositiveInt = 1
 
     def build(self, env: Env, *, key: Key) -> RolloutScorer:
+        """The scorer; ``key`` draws the fixed start state."""
         return RolloutScorer(env=env, start_key=key, random_starts=self.random_starts, repeats=self.repeats)
