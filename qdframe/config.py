@@ -82,8 +82,8 @@ class EmitterConfig(ComponentConfig):
     group: ClassVar[str] = "emitters"
 
     @abc.abstractmethod
-    def build(self, batch_size: int) -> Emitter:
-        """Make the emitter, proposing ``batch_size`` offspring per generation."""
+    def build(self, env: Env, batch_size: int) -> Emitter:
+        """Make the emitter for ``env``, proposing ``batch_size`` offspring per generation."""
 
 
 CONFIG_BASES: dict[str, type[ComponentConfig]] = {

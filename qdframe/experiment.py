@@ -94,7 +94,7 @@ class Experiment(BaseModel):
         algorithm = MAPElites(
             scorer=self.scorer.build(env, key=keys["start"]),
             descriptor=descriptor,
-            emitter=self.emitter.build(self.batch_size),
+            emitter=_build("emitter", lambda: self.emitter.build(env, self.batch_size)),
             fitness_offset=env.fitness_offset,
         )
         state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=keys["run"])

@@ -39,15 +39,22 @@ class MAPElites(eqx.Module):
     fitness_offset: float = eqx.field(static=True)
 
     def init(self, archive: Archive, genotypes: Genotypes, *, key: Key) -> QDState:
-        """Score and insert an initial population into an empty ``archive``."""
-        descriptor_key, emitter_key, score_key, describe_key, key = jax.random.split(key, 5)
+        """Score and insert an initial population into an empty ``archive``.
+
+        The emitter is initialised on the filled archive and then told about the
+        initial population like about any generation's offspring.
+        """
+        keys = jax.random.split(key, 6)
+        descriptor_key, emitter_key, score_key, describe_key, tell_key, key = keys
         descriptor_state = self.descriptor.init(key=descriptor_key)
         fitness, rollout = self.scorer(genotypes, key=score_key)
         descriptors = self.descriptor(descriptor_state, rollout, key=describe_key)
         archive, _ = archive.add(genotypes, descriptors, fitness)
+        emitter_state = self.emitter.init(archive, key=emitter_key)
+        emitter_state = self.emitter.tell(emitter_state, archive, genotypes, fitness, rollout, key=tell_key)
         return QDState(
             archive=archive,
-            emitter_state=self.emitter.init(archive, key=emitter_key),
+            emitter_state=emitter_state,
             descriptor_state=descriptor_state,
             key=key,
             generation=jnp.zeros((), jnp.int32),

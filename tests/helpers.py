@@ -6,8 +6,10 @@ import numpy as np
 from qdframe.types import Rollout
 
 
-def make_rollout(observations, actions, mask, *, positions=None, repeats=1) -> Rollout:
-    """A `Rollout` from NumPy-like arrays (``batch time ...``); rewards and dones are zeros."""
+def make_rollout(
+    observations, actions, mask, *, positions=None, repeats=1, rewards=None, dones=None
+) -> Rollout:
+    """A `Rollout` from NumPy-like arrays (``batch time ...``); rewards and dones default to zeros."""
     observations = jnp.asarray(observations, dtype=jnp.float32)
     actions = jnp.asarray(actions, dtype=jnp.float32)
     mask = jnp.asarray(mask, dtype=bool)
@@ -16,8 +18,8 @@ def make_rollout(observations, actions, mask, *, positions=None, repeats=1) -> R
     return Rollout(
         observations=observations,
         actions=actions,
-        rewards=jnp.zeros((batch, time)),
-        dones=jnp.zeros((batch, time), dtype=bool),
+        rewards=jnp.zeros((batch, time)) if rewards is None else jnp.asarray(rewards, dtype=jnp.float32),
+        dones=jnp.zeros((batch, time), dtype=bool) if dones is None else jnp.asarray(dones, dtype=bool),
         mask=mask,
         final_observations=observations[:, -1],
         extras=extras,

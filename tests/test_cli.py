@@ -16,6 +16,13 @@ SMALL = {
     "pointmaze-snapshots": ["descriptor.n=3", "archive.centroids=32", "archive.samples=1000"],
     "pointmaze-random": ["archive.cells=[32]"],
 }
+SMALL_TD3 = [
+    "emitter.td3.critic_training_steps=4",
+    "emitter.td3.pg_training_steps=3",
+    "emitter.td3.replay_size=4000",
+    "emitter.td3.critic_hidden=[8]",
+]
+SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for name, small in SMALL.items()}
 
 
 def test_presets_are_the_four_point_maze_setups():

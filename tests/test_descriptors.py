@@ -4,7 +4,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import make_rollout, prefix_mask
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -14,6 +13,8 @@ from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
 from qdframe.descriptors.random import RandomNiche
 from qdframe.descriptors.snapshots import Snapshots
 from qdframe.envs.point_maze import PointMaze
+
+from helpers import make_rollout, prefix_mask
 
 KEY = jax.random.key(0)
 

@@ -33,7 +33,7 @@ def test_archives_implement_the_protocol(name):
 def test_env_scorer_and_emitter_implement_their_protocols():
     assert isinstance(ENV, Env)
     assert isinstance(lookup("scorers", "rollout")().build(ENV, key=KEY), Scorer)
-    assert isinstance(lookup("emitters", "iso-line")().build(16), Emitter)
+    assert isinstance(lookup("emitters", "iso-line")().build(ENV, 16), Emitter)
 
 
 def test_unknown_names_list_the_known_ones():

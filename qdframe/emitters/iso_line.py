@@ -9,7 +9,7 @@ import jax
 from pydantic import Field
 
 from ..config import EmitterConfig
-from ..protocols import Archive
+from ..protocols import Archive, Env
 from ..types import Fitness, Genotypes, Key, Rollout
 
 
@@ -72,6 +72,6 @@ class IsoLineConfig(EmitterConfig):
     iso_sigma: float = Field(default=0.005, ge=0.0)
     line_sigma: float = Field(default=0.05, ge=0.0)
 
-    def build(self, batch_size: int) -> IsoLine:
+    def build(self, env: Env, batch_size: int) -> IsoLine:
         """The emitter for ``batch_size`` offspring per generation."""
         return IsoLine(batch_size=batch_size, iso_sigma=self.iso_sigma, line_sigma=self.line_sigma)

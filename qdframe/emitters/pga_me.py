@@ -1,0 +1,31 @@
+"""PGA-MAP-Elites' variation: a share of policy-gradient offspring, the rest from the GA."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from ..config import EmitterConfig
+from ..protocols import Env
+from .iso_line import IsoLineConfig
+from .mixture import Mixture, split_batch
+from .td3 import TD3Config
+
+
+class PGAMEConfig(EmitterConfig):
+    """A `Mixture` of the TD3 emitter (``proportion_pg`` of the batch) and the iso-line GA.
+
+    The paper's setting: half policy gradient, half iso-line, TD3 hyperparameters
+    of its table 4. Each member keeps its own options under ``td3`` and ``iso_line``.
+    """
+
+    name: Literal["pga-me"] = "pga-me"
+    proportion_pg: float = Field(default=0.5, gt=0.0, lt=1.0)
+    td3: TD3Config = Field(default_factory=TD3Config)
+    iso_line: IsoLineConfig = Field(default_factory=IsoLineConfig)
+
+    def build(self, env: Env, batch_size: int) -> Mixture:
+        """TD3 for the policy-gradient share of ``batch_size``, the GA for the rest."""
+        pg, ga = split_batch(batch_size, (self.proportion_pg, 1.0 - self.proportion_pg))
+        return Mixture(emitters=(self.td3.build(env, pg), self.iso_line.build(env, ga)))
