@@ -65,26 +65,61 @@ def format_validation_error(error: ValidationError) -> str:
     return "\n".join(lines)
 
 
-def command_run(arguments: argparse.Namespace) -> int:
-    """``qdframe run``: validate the config with its overrides, run it, print a summary."""
-    from .experiment import Experiment
-
-    raw = load_raw(arguments.config)
-    for assignment in arguments.set:
-        apply_override(raw, assignment)
-    if arguments.out is not None:
-        raw["output_dir"] = arguments.out
-    raw.setdefault("output_dir", str(Path("runs") / Path(arguments.config).stem))
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"`` -> ``[0, 1, 2, 3, 4]``; ``"1,3,7"`` -> ``[1, 3, 7]``; ranges and lists combine."""
+    seeds: list[int] = []
     try:
-        experiment = Experiment.model_validate(raw)
-    except ValidationError as error:
-        print(format_validation_error(error), file=sys.stderr)
-        return 2
-    result = experiment.run(progress=not arguments.quiet)
-    print(f"best fitness {result.best_fitness:.2f}, coverage {100 * result.metrics['coverage'][-1]:.1f}%")
-    solved = result.solved_generation
-    print(f"solved at generation {solved}" if solved is not None else "not solved")
-    print(f"results in {result.output_dir}")
+        for part in text.split(","):
+            low, dash, high = part.strip().partition("-")
+            seeds += list(range(int(low), int(high) + 1)) if dash else [int(low)]
+    except ValueError:
+        raise SystemExit(f"error: --seeds expects e.g. 0-9 or 0,3,5, got {text!r}") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise SystemExit(f"error: --seeds needs distinct non-negative seeds, got {text!r}")
+    return seeds
+
+
+def command_run(arguments: argparse.Namespace) -> int:
+    """``qdframe run``: validate each config with its overrides, run it, print a summary.
+
+    With ``--seeds`` every config runs once per seed (seeds side by side as one
+    vmapped program) and a summary over seeds is written next to the seeds' results.
+    """
+    from .experiment import Experiment
+    from .summary import write_summary
+
+    several = len(arguments.config) > 1
+    base = Path(arguments.out) if arguments.out is not None else None
+    experiments = {}
+    for config in arguments.config:
+        raw = load_raw(config)
+        for assignment in arguments.set:
+            apply_override(raw, assignment)
+        name = Path(config).stem
+        if base is not None:
+            raw["output_dir"] = str(base / name if several else base)
+        raw.setdefault("output_dir", str(Path("runs") / name))
+        try:
+            experiments[name] = Experiment.model_validate(raw)
+        except ValidationError as error:
+            print(f"{config}: {format_validation_error(error)}", file=sys.stderr)
+            return 2
+    if arguments.seeds is None and not several:
+        [experiment] = experiments.values()
+        result = experiment.run(progress=not arguments.quiet)
+        print(f"best fitness {result.best_fitness:.2f}, coverage {100 * result.metrics['coverage'][-1]:.1f}%")
+        solved = result.solved_generation
+        print(f"solved at generation {solved}" if solved is not None else "not solved")
+        print(f"results in {result.output_dir}")
+        return 0
+    runs = {}
+    for name, experiment in experiments.items():
+        seeds = parse_seeds(arguments.seeds) if arguments.seeds is not None else [experiment.seed]
+        results = experiment.run_seeds(seeds, parallel=arguments.parallel_seeds, progress=not arguments.quiet)
+        runs[name] = (seeds, results)
+    summary_dir = base if base is not None else Path("runs") / "-vs-".join(experiments)
+    print(write_summary(summary_dir, runs))
+    print(f"results in {summary_dir}")
     return 0
 
 
@@ -108,7 +143,7 @@ def parser() -> argparse.ArgumentParser:
     root = argparse.ArgumentParser(prog="qdframe", description=__doc__)
     sub = root.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run an experiment from a YAML/JSON file or a preset")
-    run.add_argument("config", help="config file or preset name (see 'qdframe list')")
+    run.add_argument("config", nargs="+", help="config files or preset names (see 'qdframe list')")
     run.add_argument(
         "--set",
         action="append",
@@ -117,6 +152,14 @@ def parser() -> argparse.ArgumentParser:
         help="override a field, e.g. generations=50 or descriptor.bins=256 (repeatable)",
     )
     run.add_argument("--out", default=None, help="output directory (default: runs/<config name>)")
+    run.add_argument("--seeds", default=None, help="run each config once per seed, e.g. 0-9 or 0,3,5")
+    run.add_argument(
+        "--parallel-seeds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="seeds per vmapped program (default: what fits)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(handler=command_run)
     listing = sub.add_parser("list", help="list registered components and presets")

@@ -106,6 +106,17 @@ class Experiment(BaseModel):
 
         return run_experiment(self, progress=progress)
 
+    def run_seeds(
+        self, seeds: list[int], *, parallel: int | None = None, progress: bool = True
+    ) -> list[RunResult]:
+        """Run once per seed, ``parallel`` seeds at a time vmapped (default: as many as fit).
+
+        Seed ``k`` writes to ``output_dir/seed<k>``.
+        """
+        from .run import run_seeds
+
+        return run_seeds(self, seeds, parallel=parallel, progress=progress)
+
 
 def _build(field: str, make: Any) -> Any:
     """Run a component's build, prefixing a failure with the field it came from."""

@@ -64,3 +64,28 @@ def plot_arena(layout: Layout, paths: Sequence[np.ndarray], best: int, path: Pat
     axes.legend(loc="lower right")
     figure.savefig(path, dpi=120)
     plt.close(figure)
+
+
+def plot_best_over_seeds(
+    curves: Mapping[str, tuple[np.ndarray, np.ndarray]], solved_threshold: float, path: Path
+) -> None:
+    """Best fitness over generations per method: mean over seeds with a standard-error band.
+
+    ``curves`` maps a method to ``(generations, best)`` with ``best`` of shape ``seeds x generations``.
+    """
+    figure, axes = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
+    for name, (generation, best) in curves.items():
+        mean = best.mean(axis=0)
+        error = (
+            best.std(axis=0, ddof=1) / np.sqrt(best.shape[0]) if best.shape[0] > 1 else np.zeros_like(mean)
+        )
+        axes.plot(generation, mean, label=f"{name} ({best.shape[0]} seeds)")
+        axes.fill_between(generation, mean - error, mean + error, alpha=0.25)
+    axes.axhline(solved_threshold, color="tab:green", linestyle="--", label=f"solved ({solved_threshold:g})")
+    axes.set(
+        xlabel="generation", ylabel="best fitness", title="Best fitness, mean +- standard error over seeds"
+    )
+    axes.grid(alpha=0.3)
+    axes.legend(loc="best", fontsize="small")
+    figure.savefig(path, dpi=120)
+    plt.close(figure)

@@ -8,6 +8,7 @@ killed run keeps every finished chunk) and to update the progress bar.
 from __future__ import annotations
 
 import csv
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,12 +21,12 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .archive_io import save_archive
-from .map_elites import QDState, run_compiled
+from .map_elites import MAPElites, QDState, run_compiled
 from .plots import plot_arena, plot_progress
 
 if TYPE_CHECKING:
     from .experiment import Experiment
-    from .protocols import Archive, Scorer
+    from .protocols import Archive, Env, Scorer
 
 METRIC_COLUMNS = ("generation", "max_fitness", "mean_fitness", "qd_score", "coverage", "seconds")
 
@@ -53,50 +54,168 @@ class RunResult:
 
 def run_experiment(experiment: Experiment, *, progress: bool = True) -> RunResult:
     """Build ``experiment``, run its generations in compiled chunks, and write its results."""
+    return run_together([experiment], progress=progress)[0]
+
+
+def run_seeds(
+    experiment: Experiment, seeds: list[int], *, parallel: int | None = None, progress: bool = True
+) -> list[RunResult]:
+    """``experiment`` once per seed, ``parallel`` seeds at a time as one vmapped program.
+
+    Each seed writes to ``output_dir/seed<k>``. ``parallel`` defaults to as many
+    seeds as `seeds_that_fit` in memory.
+    """
+    copies = [
+        experiment.model_copy(
+            update={
+                "seed": seed,
+                "output_dir": None
+                if experiment.output_dir is None
+                else experiment.output_dir / f"seed{seed}",
+            }
+        )
+        for seed in seeds
+    ]
+    parallel = parallel or seeds_that_fit(experiment)
+    results: list[RunResult] = []
+    for begin in range(0, len(copies), parallel):
+        results += run_together(copies[begin : begin + parallel], progress=progress)
+    return results
+
+
+def seeds_that_fit(experiment: Experiment, *, memory_share: float = 0.5) -> int:
+    """How many seeds of ``experiment`` fit together in ``memory_share`` of the free memory.
+
+    An estimate: a seed's state (archive, emitter and descriptor state) and its
+    rollout, each counted three times (input, output, temporaries).
+    """
+    state = jax.eval_shape(lambda: experiment.build().state)
+    state_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state))
+    env = experiment.env.build()
+    rollout_bytes = (
+        4 * experiment.batch_size * env.episode_length * (2 * env.observation_size + env.action_size + 8)
+    )
+    available = _free_memory_bytes()
+    return max(1, int(memory_share * available // (3 * (state_bytes + rollout_bytes))))
+
+
+def _free_memory_bytes() -> int:
+    device = jax.devices()[0]
+    stats = device.memory_stats() if device.platform != "cpu" else None
+    if stats and "bytes_limit" in stats:
+        return int(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+@eqx.filter_jit(donate="all-except-first")
+def _run_vmapped(algorithms: MAPElites, states: QDState, generations: int):
+    return eqx.filter_vmap(lambda algorithm, state: algorithm.run(state, generations))(algorithms, states)
+
+
+def _stack(trees: list) -> object:
+    arrays = [eqx.filter(tree, eqx.is_array) for tree in trees]
+    static = eqx.filter(trees[0], eqx.is_array, inverse=True)
+    return eqx.combine(jax.tree.map(lambda *leaves: jnp.stack(leaves), *arrays), static)
+
+
+def _index(tree: object, i: int) -> object:
+    return jax.tree.map(lambda leaf: leaf[i], tree)
+
+
+def run_together(experiments: list[Experiment], *, progress: bool = True) -> list[RunResult]:
+    """Run experiments that differ only in seed and output directory side by side.
+
+    One experiment runs as it is; several run as one program vmapped over seeds.
+    Generations run ``log_every`` at a time; after each chunk every run's
+    ``metrics.csv`` is appended and flushed.
+    """
     start = time.perf_counter()
-    assembly = experiment.build()
-    algorithm, state = assembly.algorithm, assembly.state
-    out = experiment.output_dir
-    writer = None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(experiment.model_dump_json(indent=2))
-        csv_file = (out / "metrics.csv").open("w", newline="")
-        writer = csv.writer(csv_file)
-        writer.writerow(METRIC_COLUMNS)
+    first = experiments[0]
+    assemblies = [experiment.build() for experiment in experiments]
+    env = assemblies[0].env
+    if len(assemblies) == 1:
+        algorithm, state = assemblies[0].algorithm, assemblies[0].state
+        advance = run_compiled
+    else:
+        algorithm = _stack([assembly.algorithm for assembly in assemblies])
+        state = _stack([assembly.state for assembly in assemblies])
+        advance = _run_vmapped
+    writers = [_MetricsWriter(experiment) for experiment in experiments]
     rows: list[dict[str, np.ndarray]] = []
-    bar = tqdm(total=experiment.generations, disable=not progress, unit="gen", dynamic_ncols=True)
+    label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
+    bar = tqdm(total=first.generations, disable=not progress, unit="gen", dynamic_ncols=True, desc=label)
     done = 0
-    while done < experiment.generations:
-        chunk = min(experiment.log_every, experiment.generations - done)
-        state, metrics = run_compiled(algorithm, state, chunk)
-        metrics = {name: np.asarray(value) for name, value in metrics.items()}
+    while done < first.generations:
+        chunk = min(first.log_every, first.generations - done)
+        state, metrics = advance(algorithm, state, chunk)
+        metrics = {
+            name: np.asarray(value).reshape(len(experiments), chunk) for name, value in metrics.items()
+        }
         elapsed = time.perf_counter() - start
-        metrics["generation"] = np.arange(done + 1, done + chunk + 1)
-        metrics["seconds"] = np.full(chunk, elapsed)
+        metrics["generation"] = np.broadcast_to(
+            np.arange(done + 1, done + chunk + 1), (len(experiments), chunk)
+        )
+        metrics["seconds"] = np.full((len(experiments), chunk), elapsed)
         rows.append(metrics)
-        if writer is not None:
-            writer.writerows(zip(*(metrics[column] for column in METRIC_COLUMNS), strict=True))
-            csv_file.flush()
+        for i, writer in enumerate(writers):
+            writer.append({name: value[i] for name, value in metrics.items()})
         done += chunk
         bar.update(chunk)
         bar.set_postfix(
-            best=f"{metrics['max_fitness'][-1]:.2f}",
-            coverage=f"{100 * metrics['coverage'][-1]:.1f}%",
+            best=f"{metrics['max_fitness'][:, -1].max():.2f}",
+            coverage=f"{100 * metrics['coverage'][:, -1].mean():.1f}%",
         )
     bar.close()
-    history = {name: np.concatenate([row[name] for row in rows]) for name in METRIC_COLUMNS}
-    if out is not None:
-        csv_file.close()
-        save_archive(out / "archive.npz", state.archive)
-        plot_progress(history, assembly.env.solved_threshold, out / "progress.png")
-        layout = assembly.env.layout
-        if layout is not None and "position" in assembly.env.rollout_extras:
-            paths, best = elite_paths(algorithm.scorer, state.archive, experiment.batch_size)
-            plot_arena(layout, paths, best, out / "arena.png")
-    return RunResult(
-        state=state, metrics=history, solved_threshold=assembly.env.solved_threshold, output_dir=out
-    )
+    results = []
+    for i, (experiment, writer) in enumerate(zip(experiments, writers, strict=True)):
+        history = {name: np.concatenate([row[name][i] for row in rows]) for name in METRIC_COLUMNS}
+        final = state if len(experiments) == 1 else _index(state, i)
+        scorer = (algorithm if len(experiments) == 1 else _index(algorithm, i)).scorer
+        writer.close()
+        if experiment.output_dir is not None:
+            _write_results(experiment.output_dir, env, scorer, final, history, experiment.batch_size)
+        results.append(
+            RunResult(
+                state=final,
+                metrics=history,
+                solved_threshold=env.solved_threshold,
+                output_dir=experiment.output_dir,
+            )
+        )
+    return results
+
+
+class _MetricsWriter:
+    """Writes ``config.json`` at once and ``metrics.csv`` chunk by chunk (nothing if no output dir)."""
+
+    def __init__(self, experiment: Experiment):
+        self.file = None
+        out = experiment.output_dir
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "config.json").write_text(experiment.model_dump_json(indent=2))
+            self.file = (out / "metrics.csv").open("w", newline="")
+            self.writer = csv.writer(self.file)
+            self.writer.writerow(METRIC_COLUMNS)
+
+    def append(self, metrics: dict[str, np.ndarray]) -> None:
+        if self.file is not None:
+            self.writer.writerows(zip(*(metrics[column] for column in METRIC_COLUMNS), strict=True))
+            self.file.flush()
+
+    def close(self) -> None:
+        if self.file is not None:
+            self.file.close()
+
+
+def _write_results(
+    out: Path, env: Env, scorer: Scorer, state: QDState, history: dict, batch_size: int
+) -> None:
+    save_archive(out / "archive.npz", state.archive)
+    plot_progress(history, env.solved_threshold, out / "progress.png")
+    if env.layout is not None and "position" in env.rollout_extras:
+        paths, best = elite_paths(scorer, state.archive, batch_size)
+        plot_arena(env.layout, paths, best, out / "arena.png")
 
 
 def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list[np.ndarray], int]:

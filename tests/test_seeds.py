@@ -1,0 +1,74 @@
+"""Multi-seed runs: seeds side by side give each seed's own run, and a summary over seeds."""
+
+import json
+
+import numpy as np
+import pytest
+
+from qdframe import Experiment
+from qdframe.cli import main, parse_seeds
+
+SMALL = {
+    "env": {"name": "point-maze", "episode_length": 30},
+    "policy": {"name": "mlp", "hidden": [8]},
+    "descriptor": {"name": "last-position"},
+    "archive": {"name": "cvt", "centroids": 32, "samples": 1000},
+    "batch_size": 8,
+    "generations": 4,
+    "log_every": 2,
+}
+
+
+def test_seed_lists_and_ranges():
+    assert parse_seeds("0-3") == [0, 1, 2, 3]
+    assert parse_seeds("1,4-5,9") == [1, 4, 5, 9]
+    for bad in ("a-b", "3,3", "-1", ""):
+        with pytest.raises(SystemExit):
+            parse_seeds(bad)
+
+
+@pytest.mark.slow
+def test_seeds_run_together_match_seeds_run_alone(tmp_path):
+    experiment = Experiment.model_validate(SMALL | {"output_dir": str(tmp_path)})
+    together = experiment.run_seeds([3, 5], parallel=2, progress=False)
+    alone = [Experiment.model_validate(SMALL | {"seed": seed}).run(progress=False) for seed in (3, 5)]
+    for joint, single in zip(together, alone, strict=True):
+        np.testing.assert_allclose(joint.metrics["max_fitness"], single.metrics["max_fitness"], rtol=1e-5)
+        np.testing.assert_allclose(joint.state.archive.fitness, single.state.archive.fitness, rtol=1e-5)
+    assert not np.array_equal(together[0].state.archive.fitness, together[1].state.archive.fitness)
+    for seed in (3, 5):
+        config = json.loads((tmp_path / f"seed{seed}" / "config.json").read_text())
+        assert config["seed"] == seed
+        assert (tmp_path / f"seed{seed}" / "metrics.csv").read_text().count("\n") == 5
+
+
+@pytest.mark.slow
+def test_the_cli_summarises_several_methods_over_seeds(tmp_path, capsys):
+    arguments = [
+        "run",
+        "pointmaze-custom",
+        "pointmaze-random",
+        "--seeds",
+        "0-1",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+    ]
+    for setting in (
+        "generations=3",
+        "log_every=3",
+        "batch_size=8",
+        "env.episode_length=20",
+        "policy.hidden=[8]",
+    ):
+        arguments += ["--set", setting]
+    assert main(arguments) == 0
+    out = capsys.readouterr().out
+    assert "pointmaze-custom" in out and "pointmaze-random" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert set(summary) == {"pointmaze-custom", "pointmaze-random"}
+    for method in summary.values():
+        assert method["over_seeds"]["seeds"] == 2
+        assert [row["seed"] for row in method["per_seed"]] == [0, 1]
+    assert (tmp_path / "best_fitness.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "pointmaze-random" / "seed1" / "archive.npz").exists()
