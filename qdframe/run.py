@@ -108,11 +108,13 @@ def _free_memory_bytes() -> int:
 
 
 @eqx.filter_jit(donate="all-except-first")
-def _run_vmapped(algorithms: MAPElites, states: QDState, generations: int):
+def run_vmapped(algorithms: MAPElites, states: QDState, generations: int):
+    """`MAPElites.run` vmapped over a leading seed axis of ``algorithms`` and ``states`` (donated)."""
     return eqx.filter_vmap(lambda algorithm, state: algorithm.run(state, generations))(algorithms, states)
 
 
-def _stack(trees: list) -> object:
+def stack_trees(trees: list) -> object:
+    """Stack the arrays of structurally equal pytrees along a new leading axis (static parts shared)."""
     arrays = [eqx.filter(tree, eqx.is_array) for tree in trees]
     static = eqx.filter(trees[0], eqx.is_array, inverse=True)
     return eqx.combine(jax.tree.map(lambda *leaves: jnp.stack(leaves), *arrays), static)
@@ -137,9 +139,9 @@ def run_together(experiments: list[Experiment], *, progress: bool = True) -> lis
         algorithm, state = assemblies[0].algorithm, assemblies[0].state
         advance = run_compiled
     else:
-        algorithm = _stack([assembly.algorithm for assembly in assemblies])
-        state = _stack([assembly.state for assembly in assemblies])
-        advance = _run_vmapped
+        algorithm = stack_trees([assembly.algorithm for assembly in assemblies])
+        state = stack_trees([assembly.state for assembly in assemblies])
+        advance = run_vmapped
     writers = [_MetricsWriter(experiment) for experiment in experiments]
     rows: list[dict[str, np.ndarray]] = []
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None

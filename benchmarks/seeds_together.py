@@ -1,0 +1,76 @@
+"""Seeds side by side (one vmapped program) against the same seeds one after the other.
+
+Both ways run the same config and seeds for ``--generations`` generations
+without writing files; each is timed end to end (build and compile included)
+and after a warm-up call (compile excluded). Prints the seconds per seed and
+the ratio.
+
+    python benchmarks/seeds_together.py --preset pointmaze-custom --seeds 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+
+from qdframe import Experiment
+from qdframe.cli import load_raw
+from qdframe.map_elites import run_compiled
+from qdframe.run import run_vmapped, stack_trees
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="pointmaze-custom")
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--generations", type=int, default=100)
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="top-level overrides")
+    arguments = parser.parse_args()
+    raw = load_raw(arguments.preset) | {"output_dir": None, "generations": arguments.generations}
+    for assignment in arguments.set:
+        field, _, value = assignment.partition("=")
+        raw[field] = int(value)
+    seeds = list(range(arguments.seeds))
+    experiments = [Experiment.model_validate(raw | {"seed": seed}) for seed in seeds]
+    assemblies = [experiment.build() for experiment in experiments]
+
+    def copy(tree):
+        return jax.tree.map(jnp.copy, tree)
+
+    def one_after_another() -> None:
+        for assembly in assemblies:
+            jax.block_until_ready(
+                run_compiled(assembly.algorithm, copy(assembly.state), arguments.generations)
+            )
+
+    algorithms = stack_trees([assembly.algorithm for assembly in assemblies])
+    states = stack_trees([assembly.state for assembly in assemblies])
+
+    def together() -> None:
+        jax.block_until_ready(run_vmapped(algorithms, copy(states), arguments.generations))
+
+    timings = {}
+    for name, call in (("one after another", one_after_another), ("together (vmapped)", together)):
+        start = time.perf_counter()
+        call()
+        first = time.perf_counter() - start
+        start = time.perf_counter()
+        call()
+        timings[name] = (first, time.perf_counter() - start)
+        print(
+            f"{name:<20} first call {first / len(seeds):7.2f} s/seed   "
+            f"after compile {timings[name][1] / len(seeds):7.2f} s/seed",
+            flush=True,
+        )
+    ratio = timings["one after another"][1] / timings["together (vmapped)"][1]
+    print(
+        f"{arguments.preset}, {len(seeds)} seeds x {arguments.generations} generations: "
+        f"together is {ratio:.2f}x faster per seed"
+    )
+
+
+if __name__ == "__main__":
+    main()
