@@ -1,0 +1,143 @@
+"""Where a PGA-MAP-Elites generation's time goes, and how far it is from the machine's limit.
+
+For a PGA preset (default ``pointmaze-pga-occupancy``) it prints the seconds per
+generation of the compiled loop and of its three heavy phases, each compiled and
+timed alone (median of ``--repeats``): scoring the batch, critic training
+(``tell``: buffer insert and ``critic_training_steps`` TD3 steps) and the
+policy-gradient variation (``ask`` of the TD3 emitter). It then counts the
+floating-point operations of one generation from the layer shapes (a dense
+layer of ``n_in x n_out`` on one input costs ``2 n_in n_out``; a backward pass
+costs twice its forward pass, or once when only input gradients are needed),
+measures the rate this machine's JAX sustains on matrix products of the same
+shapes, and prints the fraction of that rate each phase reaches.
+
+    python benchmarks/pga_generation.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from qdframe import Experiment
+from qdframe.cli import load_raw
+from qdframe.map_elites import run_compiled
+
+
+def median_seconds(
+    call: Callable[[], object], repeats: int, prepare: Callable[[], None] | None = None
+) -> float:
+    """Median wall time of ``call`` after one untimed (compiling) call; ``prepare`` runs untimed."""
+    jax.block_until_ready(call())
+    times = []
+    for _ in range(repeats):
+        if prepare is not None:
+            prepare()
+        start = time.perf_counter()
+        jax.block_until_ready(call())
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def dense_flops(sizes: tuple[int, ...]) -> int:
+    """Forward flops of an MLP with these layer sizes, for one input."""
+    return sum(2 * a * b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+
+
+def matmul_rate(batch: int, rows: int, inner: int, cols: int, repeats: int) -> float:
+    """Sustained flop/s of a batched ``rows x inner`` by ``inner x cols`` product."""
+    keys = jax.random.split(jax.random.key(0), 2)
+    left = jax.random.normal(keys[0], (batch, rows, inner))
+    right = jax.random.normal(keys[1], (batch, inner, cols))
+    product = jax.jit(lambda a, b: jnp.einsum("bij,bjk->bik", a, b))
+    seconds = median_seconds(lambda: product(left, right), repeats)
+    return 2 * batch * rows * inner * cols / seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="pointmaze-pga-occupancy")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--generations", type=int, default=3, help="generations per compiled loop call")
+    arguments = parser.parse_args()
+    experiment = Experiment.model_validate(load_raw(arguments.preset) | {"output_dir": None})
+    assembly = experiment.build()
+    algorithm, state = assembly.algorithm, assembly.state
+    td3, ga = algorithm.emitter.emitters
+    td3_state = state.emitter_state[0]
+    key = jax.random.key(1)
+
+    ask = eqx.filter_jit(lambda e, s, a, k: e.ask(s, a, key=k))
+    tell = eqx.filter_jit(lambda e, s, a, g, f, r, k: e.tell(s, a, g, f, r, key=k))
+    score = eqx.filter_jit(lambda scorer, g, k: scorer(g, key=k))
+    offspring = state.archive.sample(experiment.batch_size, key=key)
+    fitness, rollout = score(algorithm.scorer, offspring, key)
+
+    def copy(tree):
+        return jax.tree.map(jnp.copy, tree)
+
+    held = {"state": copy(state)}
+
+    def fresh() -> None:
+        held["state"] = copy(state)
+
+    seconds = {
+        "scoring": median_seconds(lambda: score(algorithm.scorer, offspring, key), arguments.repeats),
+        "critic training": median_seconds(
+            lambda: tell(td3, td3_state, state.archive, offspring, fitness, rollout, key), arguments.repeats
+        ),
+        "policy gradient": median_seconds(lambda: ask(td3, td3_state, state.archive, key), arguments.repeats),
+    }
+    generation = median_seconds(
+        lambda: run_compiled(algorithm, held["state"], arguments.generations), arguments.repeats, fresh
+    )
+    seconds["generation"] = generation / arguments.generations
+
+    env = assembly.env
+    obs, act = env.observation_size, env.action_size
+    policy = (obs, *experiment.policy.hidden, act)
+    critic = (obs + act, *td3.critic_hidden, 1)
+    critic_after_state = dense_flops(critic) - 2 * obs * td3.critic_hidden[0]
+    p, c, n = dense_flops(policy), dense_flops(critic), td3.transitions_batch
+    pg_offspring = td3.batch_size - 1
+    flops = {
+        "scoring": experiment.batch_size * env.episode_length * p,
+        # per step: target actor on s', both target critics, both critics forward and backward;
+        # every policy_delay steps the greedy actor forward and backward through Q1.
+        "critic training": td3.critic_training_steps
+        * n
+        * (p + 2 * c + 3 * 2 * c + (3 * p + 2 * c) / td3.policy_delay),
+        # per step and offspring: the policy forward and backward, the critic after its state part
+        # forward and backward to its input; the state part once per step for all offspring.
+        "policy gradient": td3.pg_training_steps
+        * n
+        * (pg_offspring * (3 * p + 2 * critic_after_state) + 2 * obs * td3.critic_hidden[0]),
+    }
+    flops["generation"] = sum(flops.values())
+    hidden = experiment.policy.hidden[0]
+    rate = matmul_rate(pg_offspring, n, hidden, hidden, arguments.repeats)
+
+    print(
+        f"{arguments.preset} on {jax.devices()[0].device_kind}: batch {experiment.batch_size}, "
+        f"{td3.batch_size} policy-gradient offspring (greedy actor included), {ga.batch_size} from the GA"
+    )
+    print(
+        f"matrix products {pg_offspring} x ({n} x {hidden}) @ ({hidden} x {hidden}): {rate / 1e9:.1f} GFLOP/s"
+    )
+    print(f"{'phase':<18}{'seconds':>10}{'GFLOP':>10}{'GFLOP/s':>10}{'of matmul rate':>16}")
+    for phase in ("scoring", "critic training", "policy gradient", "generation"):
+        achieved = flops[phase] / seconds[phase]
+        print(
+            f"{phase:<18}{seconds[phase]:10.3f}{flops[phase] / 1e9:10.2f}{achieved / 1e9:10.1f}"
+            f"{100 * achieved / rate:15.0f}%"
+        )
+
+
+if __name__ == "__main__":
+    main()
