@@ -26,6 +26,7 @@ nav:
   - Getting started: getting-started.md
   - Concepts: concepts.md
   - Configuration: configuration.md
+  - Benchmarks: benchmarks.md
   - API reference:
       - api/index.md
       - Protocols & types: api/protocols.md
@@ -38,9 +39,11 @@ nav:
       - MAP-Elites loop: api/map-elites.md
       - Experiment, registry & config bases: api/experiment.md
       - CVT utilities: api/cvt.md
+      - Replay buffer: api/replay.md
       - Archive files: api/archive-io.md
       - Plots: api/plots.md
       - CLI & run: api/cli.md
+      - Multi-seed summaries: api/summary.md
 
 markdown_extensions:
   - admonition

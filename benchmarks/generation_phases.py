@@ -3,7 +3,7 @@
 For each preset it prints the seconds per generation of the compiled loop
 (``--generations`` generations per call, median of ``--repeats`` calls, after
 compile) and the same generation split into its phases, each compiled and timed
-alone (median of ``--repeats``): emit (iso-line ask), rollout (scoring),
+alone (median of ``--repeats``): emit (the emitter's ask), rollout (scoring),
 describe, insert (archive add, with the archive donated as in the loop). The
 last line gives each loop's cost relative to last-position, measured in the same
 process one after the other.

@@ -3,7 +3,8 @@
 Runs each ``pointmaze-*`` preset for ``--generations`` over ``--seeds`` and
 prints, per run, the best fitness, the final coverage and the first generation
 whose best fitness reached the solved threshold (-30); then per descriptor the
-number of solved seeds. Results go to ``--out/<preset>-seed<k>`` as usual.
+number of solved seeds, the best fitness (mean and standard error), the mean
+final coverage and the median first solved generation. Results go to ``--out/<preset>-seed<k>`` as usual.
 
     python benchmarks/pointmaze_descriptors.py --generations 5000 --seeds 0 1 2
 """

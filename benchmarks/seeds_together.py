@@ -1,9 +1,9 @@
 """Seeds side by side (one vmapped program) against the same seeds one after the other.
 
 Both ways run the same config and seeds for ``--generations`` generations
-without writing files; each is timed end to end (build and compile included)
-and after a warm-up call (compile excluded). Prints the seconds per seed and
-the ratio.
+without writing files, from the same built components: each way is timed on
+its first call (compile included) and on a second call (compile excluded).
+Prints the seconds per seed and the ratio after compile.
 
     python benchmarks/seeds_together.py --preset pointmaze-custom --seeds 4
 """

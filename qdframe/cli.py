@@ -82,8 +82,9 @@ def parse_seeds(text: str) -> list[int]:
 def command_run(arguments: argparse.Namespace) -> int:
     """``qdframe run``: validate each config with its overrides, run it, print a summary.
 
-    With ``--seeds`` every config runs once per seed (seeds side by side as one
-    vmapped program) and a summary over seeds is written next to the seeds' results.
+    One config without ``--seeds`` runs once. Otherwise every config runs once per
+    seed (its own seed if ``--seeds`` is not given), seeds side by side as one
+    vmapped program, and a summary over seeds and configs is written.
     """
     from .experiment import Experiment
     from .summary import write_summary

@@ -61,7 +61,7 @@ class MAPElites(eqx.Module):
         )
 
     def step(self, state: QDState) -> tuple[QDState, dict[str, Float[Array, ""]]]:
-        """One generation: ask, score, describe, insert, update."""
+        """One generation: ask, score, describe, insert, update the descriptor, tell the emitter."""
         key, ask_key, score_key, describe_key, update_key, tell_key = jax.random.split(state.key, 6)
         offspring = self.emitter.ask(state.emitter_state, state.archive, key=ask_key)
         fitness, rollout = self.scorer(offspring, key=score_key)

@@ -182,7 +182,7 @@ class Emitter(Protocol):
         ...
 
     def init(self, archive: Archive, *, key: Key) -> PyTree:
-        """The emitter's state once the initial population is in ``archive``."""
+        """The emitter's state once the initial population is in ``archive`` (``tell`` follows with it)."""
         ...
 
     def ask(self, state: PyTree, archive: Archive, *, key: Key) -> Genotypes:
