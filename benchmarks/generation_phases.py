@@ -57,7 +57,10 @@ def measure(preset: str, generations: int, repeats: int) -> dict[str, float]:
     ask = eqx.filter_jit(lambda a, s, k: a.emitter.ask(s.emitter_state, s.archive, key=k))
     score = eqx.filter_jit(lambda a, g, k: a.scorer(g, key=k))
     describe = eqx.filter_jit(lambda a, s, r, k: a.descriptor(s.descriptor_state, r, key=k))
-    insert = eqx.filter_jit(lambda archive, g, d, f: archive.add(g, d, f)[0], donate="first")
+    # The archive (second argument) is donated, as in the loop; the candidates are not.
+    insert = eqx.filter_jit(
+        lambda candidates, archive: archive.add(*candidates)[0], donate="all-except-first"
+    )
 
     offspring = ask(algorithm, state, key)
     fitness, rollout = score(algorithm, offspring, key)
@@ -75,7 +78,7 @@ def measure(preset: str, generations: int, repeats: int) -> dict[str, float]:
         "rollout": median_seconds(lambda: score(algorithm, offspring, key), repeats),
         "describe": median_seconds(lambda: describe(algorithm, state, rollout, key), repeats),
         "insert": median_seconds(
-            lambda: insert(held["archive"], offspring, descriptors, fitness), repeats, fresh_archive
+            lambda: insert((offspring, descriptors, fitness), held["archive"]), repeats, fresh_archive
         ),
         "generation": median_seconds(
             lambda: run_compiled(algorithm, held["state"], generations), repeats, fresh_state
