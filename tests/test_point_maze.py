@@ -42,6 +42,11 @@ def test_action_is_clipped_and_scaled(env):
     np.testing.assert_allclose(state.obs, [0.1, -0.83], atol=1e-6)
 
 
+def test_clipped_actions_move_at_full_speed_like_qdax():
+    clipped = PointMaze(actions="clipped")
+    np.testing.assert_allclose(move(clipped, 0.0, -0.8, 0.5, -0.03).obs, [0.1, -0.83], atol=1e-6)
+
+
 def test_lower_wall_stops_a_crossing_from_below_and_keeps_x(env):
     state = move(env, 0.3, -0.55, 0.5, 1.0)
     np.testing.assert_allclose(state.obs, [0.35, -0.5], atol=1e-6)

@@ -31,7 +31,9 @@ STEP_SCALE = 0.1
 class PointMaze(eqx.Module, BraxEnv):
     """The Point-Maze task: observation and action are both ``(x, y)``-sized.
 
-    A step clips the action to [-1, 1], scales it by 0.1, stops the move at the
+    A step clips the action to [-1, 1], scales it by 0.1 (``actions="clipped"``
+    instead clips it to [-0.1, 0.1], as QDax's implementation does, so that most
+    tanh outputs move at full speed), stops the move at the
     face of any wall the segment crosses (keeping x), and clips to the arena.
     The crossing point is clipped to the arena before it is compared with a
     wall's span, so a wall that meets the border cannot be passed by stepping
@@ -40,6 +42,7 @@ class PointMaze(eqx.Module, BraxEnv):
     """
 
     episode_length: int = eqx.field(static=True, default=200)
+    actions: Literal["scaled", "clipped"] = eqx.field(static=True, default="scaled")
 
     def reset(self, rng: Key) -> State:
         """Start at x ~ U[-0.1, 0.1], y ~ U[-1, -0.7]."""
@@ -58,7 +61,11 @@ class PointMaze(eqx.Module, BraxEnv):
     def step(self, state: State, action: Float[Array, " 2"]) -> State:
         """Move, stop at walls, clip, reward and check the goal."""
         old = state.obs
-        new = old + jnp.clip(action, -1.0, 1.0) * STEP_SCALE
+        if self.actions == "scaled":
+            move = jnp.clip(action, -1.0, 1.0) * STEP_SCALE
+        else:
+            move = jnp.clip(action, -STEP_SCALE, STEP_SCALE)
+        new = old + move
         for wall in WALLS:
             new = _stop_at_wall(old, new, wall)
         new = jnp.clip(new, -1.0, 1.0)
@@ -141,11 +148,12 @@ def _stop_at_wall(
 
 
 class PointMazeConfig(EnvConfig):
-    """Point-Maze; only the episode length is adjustable (200 in the paper)."""
+    """Point-Maze: episode length (200 in the paper) and how actions become moves."""
 
     name: Literal["point-maze"] = "point-maze"
     episode_length: PositiveInt = 200
+    actions: Literal["scaled", "clipped"] = "scaled"
 
     def build(self) -> PointMaze:
         """The task."""
-        return PointMaze(episode_length=self.episode_length)
+        return PointMaze(episode_length=self.episode_length, actions=self.actions)
