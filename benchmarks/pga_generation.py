@@ -17,32 +17,16 @@ shapes, and prints the fraction of that rate each phase reaches.
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Callable
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from qdframe import Experiment
 from qdframe.cli import load_raw
 from qdframe.map_elites import run_compiled
 
-
-def median_seconds(
-    call: Callable[[], object], repeats: int, prepare: Callable[[], None] | None = None
-) -> float:
-    """Median wall time of ``call`` after one untimed (compiling) call; ``prepare`` runs untimed."""
-    jax.block_until_ready(call())
-    times = []
-    for _ in range(repeats):
-        if prepare is not None:
-            prepare()
-        start = time.perf_counter()
-        jax.block_until_ready(call())
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
+from timing import median_seconds
 
 
 def dense_flops(sizes: tuple[int, ...]) -> int:
