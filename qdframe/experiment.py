@@ -16,7 +16,6 @@ import jax
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, PositiveInt
 
-from .config import ComponentConfig
 from .map_elites import MAPElites, QDState
 from .protocols import Archive, Env
 from .registry import components, lookup
@@ -66,13 +65,6 @@ class Experiment(BaseModel):
     def from_file(cls, path: str | Path) -> Experiment:
         """Load and validate a YAML or JSON file."""
         return cls.model_validate(yaml.safe_load(Path(path).read_text()))
-
-    def components(self) -> dict[str, ComponentConfig]:
-        """The component configs by field name."""
-        return {
-            name: getattr(self, name)
-            for name in ("env", "scorer", "descriptor", "archive", "emitter", "policy")
-        }
 
     def build(self) -> Assembly:
         """Build every component and the initial state (the first population scored)."""
