@@ -90,6 +90,9 @@ def command_run(arguments: argparse.Namespace) -> int:
     from .summary import write_summary
 
     several = len(arguments.config) > 1
+    seeds = parse_seeds(arguments.seeds) if arguments.seeds is not None else None
+    if arguments.parallel_seeds is not None and arguments.parallel_seeds < 1:
+        raise SystemExit(f"error: --parallel-seeds must be at least 1, got {arguments.parallel_seeds}")
     base = Path(arguments.out) if arguments.out is not None else None
     experiments = {}
     for config in arguments.config:
@@ -105,7 +108,7 @@ def command_run(arguments: argparse.Namespace) -> int:
         except ValidationError as error:
             print(f"{config}: {format_validation_error(error)}", file=sys.stderr)
             return 2
-    if arguments.seeds is None and not several:
+    if seeds is None and not several:
         [experiment] = experiments.values()
         result = experiment.run(progress=not arguments.quiet)
         print(f"best fitness {result.best_fitness:.2f}, coverage {100 * result.metrics['coverage'][-1]:.1f}%")
@@ -115,9 +118,11 @@ def command_run(arguments: argparse.Namespace) -> int:
         return 0
     runs = {}
     for name, experiment in experiments.items():
-        seeds = parse_seeds(arguments.seeds) if arguments.seeds is not None else [experiment.seed]
-        results = experiment.run_seeds(seeds, parallel=arguments.parallel_seeds, progress=not arguments.quiet)
-        runs[name] = (seeds, results)
+        chosen = seeds if seeds is not None else [experiment.seed]
+        results = experiment.run_seeds(
+            chosen, parallel=arguments.parallel_seeds, progress=not arguments.quiet
+        )
+        runs[name] = (chosen, results)
     summary_dir = base if base is not None else Path("runs") / "-vs-".join(experiments)
     print(write_summary(summary_dir, runs))
     print(f"results in {summary_dir}")
