@@ -60,7 +60,10 @@ class AbstractTessellatedArchive(eqx.Module):
         status = jnp.where(wins, jnp.where(incumbent == -jnp.inf, NEW_NICHE, IMPROVED), NOT_ADDED)
 
         def put(stored: Array, new: Array) -> Array:
-            return stored.at[target].set(new, mode="drop")
+            # Rows are scattered flat: vmapped (several seeds at once), a scatter of
+            # multi-dimensional rows ran 2.5x slower on CPU than of flat ones.
+            rows = stored.reshape(stored.shape[0], -1).at[target].set(new.reshape(batch, -1), mode="drop")
+            return rows.reshape(stored.shape)
 
         archive = eqx.tree_at(
             lambda a: (a.fitness, a.descriptors, a.genotypes),
