@@ -3,7 +3,9 @@
 Both ways run the same config and seeds for ``--generations`` generations
 without writing files, from the same built components: each way is timed on
 its first call (compile included) and on a second call (compile excluded).
-Prints the seconds per seed and the ratio after compile.
+Prints the seconds per seed and the ratio after compile. Like the ``qdframe``
+command, it shows every CPU core to JAX as a device, so that the seeds run
+together are split over the cores (`qdframe.devices`).
 
     python benchmarks/seeds_together.py --preset pointmaze-custom --seeds 4
 """
@@ -18,11 +20,13 @@ import jax.numpy as jnp
 
 from qdframe import Experiment
 from qdframe.cli import load_raw
+from qdframe.devices import devices_for, expose_cpu_cores, shard_seeds
 from qdframe.map_elites import run_compiled
 from qdframe.run import run_vmapped, stack_trees
 
 
 def main() -> None:
+    expose_cpu_cores()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="pointmaze-custom")
     parser.add_argument("--seeds", type=int, default=4)
@@ -46,12 +50,14 @@ def main() -> None:
                 run_compiled(assembly.algorithm, copy(assembly.state), arguments.generations)
             )
 
-    algorithms = stack_trees([assembly.algorithm for assembly in assemblies])
-    states = stack_trees([assembly.state for assembly in assemblies])
+    algorithms = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(seeds))
+    states = shard_seeds(stack_trees([assembly.state for assembly in assemblies]), len(seeds))
 
     def together() -> None:
         jax.block_until_ready(run_vmapped(algorithms, copy(states), arguments.generations))
 
+    split = devices_for(len(seeds))
+    print(f"{len(seeds)} seeds together: split over {split} of {len(jax.devices())} devices")
     timings = {}
     for name, call in (("one after another", one_after_another), ("together (vmapped)", together)):
         start = time.perf_counter()

@@ -11,6 +11,8 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
+from .devices import expose_cpu_cores
+
 PRESETS = resources.files("qdframe") / "presets"
 """Where the preset YAML files ship inside the package."""
 
@@ -174,7 +176,12 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``qdframe`` command; returns the exit status."""
+    """Entry point of the ``qdframe`` command; returns the exit status.
+
+    Every CPU core is shown to JAX as a device, so that seeds run side by side
+    are spread over the cores (see `qdframe.devices`).
+    """
+    expose_cpu_cores()
     arguments = parser().parse_args(argv)
     return arguments.handler(arguments)
 

@@ -21,6 +21,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .archive_io import save_archive
+from .devices import shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
 from .plots import plot_arena, plot_progress
 
@@ -63,7 +64,8 @@ def run_seeds(
     """``experiment`` once per seed, ``parallel`` seeds at a time as one vmapped program.
 
     Each seed writes to ``output_dir/seed<k>``. ``parallel`` defaults to as many
-    seeds as `seeds_that_fit` in memory.
+    seeds as `seeds_that_fit` in memory, rounded down to a multiple of the
+    device count so that every batch splits evenly over the devices.
     """
     copies = [
         experiment.model_copy(
@@ -76,7 +78,10 @@ def run_seeds(
         )
         for seed in seeds
     ]
-    parallel = parallel or seeds_that_fit(experiment)
+    if parallel is None:
+        parallel = seeds_that_fit(experiment)
+        devices = len(jax.local_devices())
+        parallel = max(1, parallel - parallel % devices) if parallel >= devices else parallel
     results: list[RunResult] = []
     for begin in range(0, len(copies), parallel):
         results += run_together(copies[begin : begin + parallel], progress=progress)
@@ -127,9 +132,10 @@ def _index(tree: object, i: int) -> object:
 def run_together(experiments: list[Experiment], *, progress: bool = True) -> list[RunResult]:
     """Run experiments that differ only in seed and output directory side by side.
 
-    One experiment runs as it is; several run as one program vmapped over seeds.
-    Generations run ``log_every`` at a time; after each chunk every run's
-    ``metrics.csv`` is appended and flushed.
+    One experiment runs as it is; several run as one program vmapped over seeds,
+    with the seed axis split over the devices (`shard_seeds`). Generations run
+    ``log_every`` at a time; after each chunk every run's ``metrics.csv`` is
+    appended and flushed.
     """
     start = time.perf_counter()
     first = experiments[0]
@@ -139,8 +145,8 @@ def run_together(experiments: list[Experiment], *, progress: bool = True) -> lis
         algorithm, state = assemblies[0].algorithm, assemblies[0].state
         advance = run_compiled
     else:
-        algorithm = stack_trees([assembly.algorithm for assembly in assemblies])
-        state = stack_trees([assembly.state for assembly in assemblies])
+        algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
+        state = shard_seeds(stack_trees([assembly.state for assembly in assemblies]), len(assemblies))
         advance = run_vmapped
     writers = [_MetricsWriter(experiment) for experiment in experiments]
     rows: list[dict[str, np.ndarray]] = []

@@ -1,6 +1,11 @@
-"""Strict numerics for every test, as equinox's own suite does."""
+"""Strict numerics for every test, as equinox's own suite does; two CPU devices for seed sharding."""
 
-import jax
+import os
+
+# Set before JAX starts (and without importing qdframe before the jaxtyping hook does).
+os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2"
+
+import jax  # noqa: E402
 import pytest
 
 jax.config.update("jax_numpy_rank_promotion", "raise")

@@ -72,3 +72,18 @@ def test_the_cli_summarises_several_methods_over_seeds(tmp_path, capsys):
         assert [row["seed"] for row in method["per_seed"]] == [0, 1]
     assert (tmp_path / "best_fitness.png").read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "pointmaze-random" / "seed1" / "archive.npz").exists()
+
+
+def test_seed_batches_are_split_evenly_over_the_devices():
+    # conftest shows JAX two CPU devices.
+    import jax
+
+    from qdframe.devices import devices_for, shard_seeds
+
+    assert len(jax.devices()) == 2
+    assert [devices_for(seeds) for seeds in (1, 2, 3, 4)] == [1, 2, 1, 2]
+    stacked = {"archive": jax.numpy.zeros((4, 5)), "name": "static"}
+    placed = shard_seeds(stacked, 4)
+    assert placed["name"] == "static"
+    assert {shard.data.shape for shard in placed["archive"].addressable_shards} == {(2, 5)}
+    assert len(placed["archive"].sharding.device_set) == 2

@@ -1,0 +1,52 @@
+"""Seeds on separate cores: CPU cores as JAX devices, seed batches split across devices.
+
+On a CPU, one run of batch 128 cannot keep several cores busy: its steps are
+many small operations. Several seeds vmapped into one program do the same small
+operations on bigger arrays, which does not help either; what helps is giving
+each core its own seeds. JAX can show every core as a device of its own, and a
+seed-stacked state whose seed axis is sharded over those devices then runs each
+device's seeds on its core, still as one compiled program.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import TypeVar
+
+import equinox as eqx
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+CPU_DEVICES_FLAG = "--xla_force_host_platform_device_count"
+Tree = TypeVar("Tree")
+
+
+def expose_cpu_cores(count: int | None = None) -> None:
+    """Let JAX show ``count`` CPU devices (default: one per core), unless ``XLA_FLAGS`` already sets it.
+
+    Only takes effect before JAX's first computation in the process; the
+    ``qdframe`` command calls it first thing.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if CPU_DEVICES_FLAG not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {CPU_DEVICES_FLAG}={count or os.cpu_count() or 1}".strip()
+
+
+def devices_for(seeds: int) -> int:
+    """How many devices ``seeds`` seeds are split over: the most that divide them evenly."""
+    available = len(jax.local_devices())
+    return max(d for d in range(1, min(available, seeds) + 1) if seeds % d == 0)
+
+
+def shard_seeds(tree: Tree, seeds: int) -> Tree:
+    """Place a seed-stacked pytree's arrays so that their leading (seed) axis is split over devices.
+
+    Over `devices_for` ``seeds`` devices; static parts stay as they are.
+    """
+    parts = devices_for(seeds)
+    if parts == 1:
+        return tree
+    mesh = Mesh(np.asarray(jax.local_devices()[:parts]), ("seed",))
+    arrays, static = eqx.partition(tree, eqx.is_array)
+    return eqx.combine(jax.device_put(arrays, NamedSharding(mesh, PartitionSpec("seed"))), static)
