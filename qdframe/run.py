@@ -79,7 +79,7 @@ def run_seeds(
         for seed in seeds
     ]
     if parallel is None:
-        parallel = seeds_that_fit(experiment)
+        parallel = min(seeds_that_fit(experiment), len(seeds))
         devices = len(jax.local_devices())
         parallel = max(1, parallel - parallel % devices) if parallel >= devices else parallel
     results: list[RunResult] = []
