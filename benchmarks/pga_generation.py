@@ -8,8 +8,10 @@ policy-gradient variation (``ask`` of the TD3 emitter). It then counts the
 floating-point operations of one generation from the layer shapes (a dense
 layer of ``n_in x n_out`` on one input costs ``2 n_in n_out``; a backward pass
 costs twice its forward pass, or once when only input gradients are needed),
-measures the rate this machine's JAX sustains on matrix products of the same
-shapes, and prints the fraction of that rate each phase reaches.
+measures the rate this machine's JAX reaches on matrix products of the same
+shapes (the fastest of 30 calls), and prints the fraction of that rate each
+phase reaches. Last, as multi-seed runs use the machine, it times one seed per
+CPU core run together (`qdframe.devices`) and prints their combined rate.
 
     python benchmarks/pga_generation.py
 """
@@ -24,7 +26,9 @@ import jax.numpy as jnp
 
 from qdframe import Experiment
 from qdframe.cli import load_raw
+from qdframe.devices import expose_cpu_cores, shard_seeds
 from qdframe.map_elites import run_compiled
+from qdframe.run import run_vmapped, stack_trees
 
 from timing import median_seconds
 
@@ -35,16 +39,22 @@ def dense_flops(sizes: tuple[int, ...]) -> int:
 
 
 def matmul_rate(batch: int, rows: int, inner: int, cols: int, repeats: int) -> float:
-    """Sustained flop/s of a batched ``rows x inner`` by ``inner x cols`` product."""
+    """Flop/s of a batched ``rows x inner`` by ``inner x cols`` product, from its fastest of ``repeats``.
+
+    The fastest call is the machine's rate with the least interference from
+    other load; a median would move with whatever else shares the CPU.
+    """
     keys = jax.random.split(jax.random.key(0), 2)
     left = jax.random.normal(keys[0], (batch, rows, inner))
     right = jax.random.normal(keys[1], (batch, inner, cols))
     product = jax.jit(lambda a, b: jnp.einsum("bij,bjk->bik", a, b))
-    seconds = median_seconds(lambda: product(left, right), repeats)
+    jax.block_until_ready(product(left, right))
+    seconds = min(median_seconds(lambda: product(left, right), 1) for _ in range(repeats))
     return 2 * batch * rows * inner * cols / seconds
 
 
 def main() -> None:
+    expose_cpu_cores()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="pointmaze-pga-occupancy")
     parser.add_argument("--repeats", type=int, default=5)
@@ -105,14 +115,15 @@ def main() -> None:
     }
     flops["generation"] = sum(flops.values())
     hidden = experiment.policy.hidden[0]
-    rate = matmul_rate(pg_offspring, n, hidden, hidden, arguments.repeats)
+    rate = matmul_rate(pg_offspring, n, hidden, hidden, 30)
 
     print(
         f"{arguments.preset} on {jax.devices()[0].device_kind}: batch {experiment.batch_size}, "
         f"{td3.batch_size} policy-gradient offspring (greedy actor included), {ga.batch_size} from the GA"
     )
     print(
-        f"matrix products {pg_offspring} x ({n} x {hidden}) @ ({hidden} x {hidden}): {rate / 1e9:.1f} GFLOP/s"
+        f"matrix products {pg_offspring} x ({n} x {hidden}) @ ({hidden} x {hidden}), fastest of 30: "
+        f"{rate / 1e9:.1f} GFLOP/s"
     )
     print(f"{'phase':<18}{'seconds':>10}{'GFLOP':>10}{'GFLOP/s':>10}{'of matmul rate':>16}")
     for phase in ("scoring", "critic training", "policy gradient", "generation"):
@@ -120,6 +131,30 @@ def main() -> None:
         print(
             f"{phase:<18}{seconds[phase]:10.3f}{flops[phase] / 1e9:10.2f}{achieved / 1e9:10.1f}"
             f"{100 * achieved / rate:15.0f}%"
+        )
+
+    # How PGA runs are used (several seeds): one seed per core, as `qdframe run --seeds` does.
+    seeds = len(jax.devices())
+    if seeds > 1:
+        raw = load_raw(arguments.preset) | {"output_dir": None}
+        assemblies = [Experiment.model_validate(raw | {"seed": seed}).build() for seed in range(seeds)]
+        algorithms = shard_seeds(stack_trees([a.algorithm for a in assemblies]), seeds)
+        states = shard_seeds(stack_trees([a.state for a in assemblies]), seeds)
+        held["states"] = copy(states)
+
+        def fresh_states() -> None:
+            held["states"] = copy(states)
+
+        together = median_seconds(
+            lambda: run_vmapped(algorithms, held["states"], arguments.generations),
+            arguments.repeats,
+            fresh_states,
+        )
+        achieved = seeds * arguments.generations * flops["generation"] / together
+        print(
+            f"{seeds} seeds split over {seeds} devices: {together / arguments.generations:.3f} s "
+            f"per generation of all seeds, {achieved / 1e9:.1f} GFLOP/s, "
+            f"{100 * achieved / rate:.0f}% of matmul rate"
         )
 
 

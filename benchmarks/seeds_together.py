@@ -2,8 +2,9 @@
 
 Both ways run the same config and seeds for ``--generations`` generations
 without writing files, from the same built components: each way is timed on
-its first call (compile included) and on a second call (compile excluded).
-Prints the seconds per seed and the ratio after compile. Like the ``qdframe``
+its first call (compile included), then both ways are timed ``--repeats``
+times, interleaved. Prints the seconds per seed and the median ratio after
+compile. Like the ``qdframe``
 command, it shows every CPU core to JAX as a device, so that the seeds run
 together are split over the cores (`qdframe.devices`).
 
@@ -17,6 +18,7 @@ import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from qdframe import Experiment
 from qdframe.cli import load_raw
@@ -31,6 +33,7 @@ def main() -> None:
     parser.add_argument("--preset", default="pointmaze-custom")
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--generations", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved timed pairs after compile")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="top-level overrides")
     arguments = parser.parse_args()
     raw = load_raw(arguments.preset) | {"output_dir": None, "generations": arguments.generations}
@@ -58,23 +61,26 @@ def main() -> None:
 
     split = devices_for(len(seeds))
     print(f"{len(seeds)} seeds together: split over {split} of {len(jax.devices())} devices")
-    timings = {}
-    for name, call in (("one after another", one_after_another), ("together (vmapped)", together)):
-        start = time.perf_counter()
+    ways = {"one after another": one_after_another, "together (vmapped)": together}
+    for name, call in ways.items():
+        began = time.perf_counter()
         call()
-        first = time.perf_counter() - start
-        start = time.perf_counter()
-        call()
-        timings[name] = (first, time.perf_counter() - start)
-        print(
-            f"{name:<20} first call {first / len(seeds):7.2f} s/seed   "
-            f"after compile {timings[name][1] / len(seeds):7.2f} s/seed",
-            flush=True,
-        )
-    ratio = timings["one after another"][1] / timings["together (vmapped)"][1]
+        first = (time.perf_counter() - began) / len(seeds)
+        print(f"{name:<20} first call (compile included) {first:7.2f} s/seed")
+    # Interleaved, so that both ways see the same drift in the machine's other load.
+    timings: dict[str, list[float]] = {name: [] for name in ways}
+    for _ in range(arguments.repeats):
+        for name, call in ways.items():
+            began = time.perf_counter()
+            call()
+            timings[name].append(time.perf_counter() - began)
+    ratios = [a / b for a, b in zip(*timings.values(), strict=True)]
+    for name, seconds in timings.items():
+        print(f"{name:<20} after compile {np.median(seconds) / len(seeds):7.2f} s/seed (median)")
     print(
-        f"{arguments.preset}, {len(seeds)} seeds x {arguments.generations} generations: "
-        f"together is {ratio:.2f}x faster per seed"
+        f"{arguments.preset}, {len(seeds)} seeds x {arguments.generations} generations: together is "
+        f"{np.median(ratios):.2f}x faster per seed (median of {len(ratios)} interleaved pairs; "
+        f"range {min(ratios):.2f}-{max(ratios):.2f})"
     )
 
 
