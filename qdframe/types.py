@@ -54,6 +54,11 @@ class Rollout(eqx.Module):
         """Number of valid steps of each rollout (at least 1)."""
         return jnp.sum(self.mask, axis=1)
 
+    @property
+    def returns(self) -> Float[Array, " batch"]:
+        """Sum of the rewards of each rollout's valid steps."""
+        return jnp.sum(jnp.where(self.mask, self.rewards, 0.0), axis=1)
+
     def next_observations(self) -> Float[Array, "batch time obs"]:
         """Observation after each step: the next step's, or the final one."""
         return jnp.concatenate([self.observations[:, 1:], self.final_observations[:, None]], axis=1)

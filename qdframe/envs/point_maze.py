@@ -122,7 +122,7 @@ class PointMaze(eqx.Module, BraxEnv):
 
     def fitness(self, rollout: Rollout) -> Float[Array, " batch"]:
         """Sum of the rewards of the valid steps."""
-        return jnp.sum(jnp.where(rollout.mask, rollout.rewards, 0.0), axis=1)
+        return rollout.returns
 
 
 def _stop_at_wall(
