@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 PRESET ?= pointmaze-occupancy
 ARGS ?=
 
-.PHONY: run test lint docs bench clean
+.PHONY: run test test-all docs bench clean
 
 $(BIN)/qdframe: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,9 @@ run: $(BIN)/qdframe
 test: $(BIN)/qdframe
 	$(BIN)/ruff check qdframe tests benchmarks plugins
 	$(BIN)/python -m pytest $(ARGS)
+
+test-all: $(BIN)/qdframe
+	$(BIN)/python -m pytest -m "" $(ARGS)
 
 docs: $(BIN)/qdframe
 	$(BIN)/mkdocs build --strict

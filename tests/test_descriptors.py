@@ -1,5 +1,7 @@
 """Descriptors on hand-built rollouts, plus invariants under random rollouts (hypothesis)."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from qdframe.descriptors.foot_contact import FootContact, FootContactConfig
 from qdframe.descriptors.last_position import LastPosition
 from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
 from qdframe.descriptors.random import RandomNiche
@@ -89,6 +92,41 @@ def test_last_position_is_the_position_at_the_last_valid_step_clipped():
     rollout = make_rollout(np.zeros((2, 3, 2)), np.zeros((2, 3, 2)), mask, positions=positions)
     descriptor = LastPosition(lower=-jnp.ones(2), upper=jnp.ones(2))
     np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [[0.3, 0.4], [1.0, -1.0]])
+
+
+def feet_rollout(feet, lengths, repeats=1):
+    feet = np.asarray(feet, dtype=np.float32)
+    batch, time = feet.shape[:2]
+    rollout = make_rollout(np.zeros((batch, time, 2)), np.zeros((batch, time, 2)), prefix_mask(lengths, time))
+    return dataclasses.replace(rollout, extras={"feet": jnp.asarray(feet)}, repeats=repeats)
+
+
+def test_foot_contact_is_the_fraction_of_valid_steps_each_foot_touches():
+    # Two feet, four steps; the second rollout's last two steps are invalid and must not count.
+    feet = [[[1, 0], [1, 1], [0, 1], [0, 1]], [[1, 1], [0, 1], [1, 1], [1, 1]]]
+    descriptor = FootContact(lower=jnp.zeros(2), upper=jnp.ones(2))
+    np.testing.assert_allclose(
+        descriptor(None, feet_rollout(feet, [4, 2]), key=KEY), [[0.5, 0.75], [0.5, 1.0]]
+    )
+    # Repeats pool their valid steps: (2 + 1) / (4 + 2) and (3 + 2) / 6.
+    pooled = descriptor(None, feet_rollout(feet, [4, 2], repeats=2), key=KEY)
+    np.testing.assert_allclose(pooled, [[3 / 6, 5 / 6]], rtol=1e-6)
+
+
+@settings(deadline=None, max_examples=30)
+@given(
+    feet=arrays(np.float32, (3, 6, 2), elements=st.sampled_from([0.0, 1.0])),
+    lengths=st.lists(st.integers(1, 6), min_size=3, max_size=3),
+)
+def test_foot_contact_lies_in_the_unit_box(feet, lengths):
+    descriptor = FootContact(lower=jnp.zeros(2), upper=jnp.ones(2))
+    values = np.asarray(descriptor(None, feet_rollout(feet, lengths), key=KEY))
+    assert values.shape == (3, 2) and (values >= 0).all() and (values <= 1).all()
+
+
+def test_foot_contact_needs_a_task_that_records_feet():
+    with pytest.raises(ValueError, match="records no 'feet'.*walker2d"):
+        FootContactConfig().build(PointMaze(), key=KEY)
 
 
 def test_snapshots_take_evenly_spaced_valid_states_ending_with_the_final_one():

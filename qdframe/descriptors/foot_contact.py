@@ -1,0 +1,52 @@
+"""The custom descriptor of legged tasks: how often each foot touches the ground."""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ..config import DescriptorConfig
+from ..protocols import Env
+from ..types import Descriptors, Key, Rollout
+from ._fixed import AbstractFixedDescriptor
+
+
+class FootContact(AbstractFixedDescriptor):
+    """Per foot, the fraction of valid steps in which it touched the ground (``"feet"`` extra).
+
+    Lies in [0, 1] per foot; pooled over a policy's repeats (valid steps of all
+    its rollouts together), as the occupancy descriptor pools them.
+    """
+
+    lower: Float[Array, " descriptor"]
+    upper: Float[Array, " descriptor"]
+    space: ClassVar[Literal["box"]] = "box"
+
+    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+        """Contact fractions, one row per policy."""
+        feet = rollout.extras["feet"]
+        touching = jnp.sum(jnp.where(rollout.mask[:, :, None], feet, 0.0), axis=1)
+        steps = rollout.lengths.astype(feet.dtype)
+        repeats = rollout.repeats
+        touching = jnp.sum(touching.reshape(-1, repeats, feet.shape[2]), axis=1)
+        steps = jnp.sum(steps.reshape(-1, repeats), axis=1)
+        return touching / steps[:, None]
+
+
+class FootContactConfig(DescriptorConfig):
+    """Fraction of steps each foot touches the ground (``ME, Custom`` on Walker 2D in the paper)."""
+
+    name: Literal["foot-contact"] = "foot-contact"
+
+    def build(self, env: Env, *, key: Key) -> FootContact:
+        """The descriptor for the task's recorded feet, each in [0, 1]."""
+        if "feet" not in env.rollout_extras:
+            raise ValueError(
+                f"task {type(env).__name__} records no 'feet' contacts for foot-contact; "
+                "tasks that do: walker2d"
+            )
+        feet = jax.eval_shape(env.reset, key).info["feet"].shape[0]
+        return FootContact(lower=jnp.zeros(feet), upper=jnp.ones(feet))

@@ -1,0 +1,66 @@
+"""Walker 2D: Brax's planar biped, rewarded for walking forward without falling.
+
+The task is Brax's walker2d as it is; qdframe adds the two feet's per-step
+ground contacts (the ``"feet"`` extra, for the ``foot-contact`` descriptor)
+and the torso's position.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import equinox as eqx
+from brax.envs.base import PipelineEnv
+from brax.envs.walker2d import Walker2d
+from pydantic import PositiveInt
+
+from ..config import EnvConfig
+from ._brax_task import AbstractBraxTask, Backend
+
+FEET = ("foot", "foot_left")
+
+
+class Walker2D(AbstractBraxTask):
+    """Walker 2D: Brax's observation, reward and done rule; fitness the return.
+
+    ``position`` is the torso's ``(x, y)``; the walker moves in the x-z plane,
+    so y stays 0 and only x (the distance walked) varies.
+    """
+
+    inner: PipelineEnv = eqx.field(static=True)
+    contact_links: tuple[int, ...] = eqx.field(static=True)
+    episode_length: int = eqx.field(static=True)
+
+    @property
+    def solved_threshold(self) -> float:
+        """1300, the paper's bar."""
+        return 1300.0
+
+    @property
+    def fitness_offset(self) -> float:
+        """The paper's QD-score offset, -48.15."""
+        return -48.15
+
+    @property
+    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """x in [-5, 35] (an episode lasts 8 s), y in [-1, 1]."""
+        return (-5.0, -1.0), (35.0, 1.0)
+
+    @property
+    def layout(self) -> None:
+        """No floor plan: the walker walks along a line."""
+        return None
+
+
+class Walker2DConfig(EnvConfig):
+    """Walker 2D: Brax pipeline and episode length (1000 in the paper)."""
+
+    name: Literal["walker2d"] = "walker2d"
+    backend: Backend = "generalized"
+    episode_length: PositiveInt = 1000
+
+    def build(self) -> Walker2D:
+        """The task, recording the contacts of the links Brax names ``foot`` and ``foot_left``."""
+        inner = Walker2d(backend=self.backend)
+        links = tuple(inner.sys.link_names.index(name) for name in FEET)
+        return Walker2D(inner=inner, contact_links=links, episode_length=self.episode_length)
