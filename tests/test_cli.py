@@ -25,8 +25,12 @@ SMALL_TD3 = [
 SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for name, small in SMALL.items()}
 
 
-def test_presets_are_the_four_point_maze_setups():
-    assert preset_names() == sorted(SMALL)
+def test_presets_cover_every_task_and_descriptor_and_validate():
+    assert [name for name in preset_names() if name.startswith("pointmaze-")] == sorted(SMALL)
+    for task in ("walker2d", "ant-trap", "ant-maze"):
+        for method in ("occupancy", "custom", "snapshots", "random", "smoke"):
+            assert f"{task}-{method}" in preset_names()
+    assert "ant-maze-nojump-smoke" in preset_names()
     for name in preset_names():
         Experiment.model_validate(load_raw(name))
 
