@@ -1,4 +1,4 @@
-"""Plots written by every run: progress over generations, and the arena with elite paths."""
+"""Plots written by every run: progress over generations, the arena with elite paths, 2-D archives."""
 
 from __future__ import annotations
 
@@ -62,6 +62,25 @@ def plot_arena(layout: Layout, paths: Sequence[np.ndarray], best: int, path: Pat
         title=f"{len(paths)} elites' paths",
     )
     axes.legend(loc="lower right")
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def plot_archive(
+    descriptors: np.ndarray, fitness: np.ndarray, lower: np.ndarray, upper: np.ndarray, path: Path
+) -> None:
+    """The elites of a 2-D descriptor space, coloured by fitness (e.g. Walker 2D's foot contacts)."""
+    figure, axes = plt.subplots(figsize=(5.5, 4.8), constrained_layout=True)
+    points = axes.scatter(descriptors[:, 0], descriptors[:, 1], c=fitness, cmap="viridis", s=14)
+    figure.colorbar(points, ax=axes, label="fitness")
+    axes.set(
+        xlim=(lower[0], upper[0]),
+        ylim=(lower[1], upper[1]),
+        xlabel="descriptor 1",
+        ylabel="descriptor 2",
+        title=f"{len(fitness)} elites in descriptor space",
+    )
+    axes.grid(alpha=0.3)
     figure.savefig(path, dpi=120)
     plt.close(figure)
 

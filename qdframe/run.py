@@ -23,7 +23,7 @@ from tqdm.auto import tqdm
 from .archive_io import save_archive
 from .devices import shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
-from .plots import plot_arena, plot_progress
+from .plots import plot_archive, plot_arena, plot_progress
 
 if TYPE_CHECKING:
     from .experiment import Experiment
@@ -178,10 +178,10 @@ def run_together(experiments: list[Experiment], *, progress: bool = True) -> lis
     for i, (experiment, writer) in enumerate(zip(experiments, writers, strict=True)):
         history = {name: np.concatenate([row[name][i] for row in rows]) for name in METRIC_COLUMNS}
         final = state if len(experiments) == 1 else _index(state, i)
-        scorer = (algorithm if len(experiments) == 1 else _index(algorithm, i)).scorer
+        own = algorithm if len(experiments) == 1 else _index(algorithm, i)
         writer.close()
         if experiment.output_dir is not None:
-            _write_results(experiment.output_dir, env, scorer, final, history, experiment.batch_size)
+            _write_results(experiment.output_dir, env, own, final, history, experiment.batch_size)
         results.append(
             RunResult(
                 state=final,
@@ -217,10 +217,21 @@ class _MetricsWriter:
 
 
 def _write_results(
-    out: Path, env: Env, scorer: Scorer, state: QDState, history: dict, batch_size: int
+    out: Path, env: Env, algorithm: MAPElites, state: QDState, history: dict, batch_size: int
 ) -> None:
     save_archive(out / "archive.npz", state.archive)
     plot_progress(history, env.solved_threshold, out / "progress.png")
+    descriptor = algorithm.descriptor
+    if descriptor.size == 2 and descriptor.space == "box":
+        filled = np.asarray(state.archive.filled)
+        plot_archive(
+            np.asarray(state.archive.descriptors)[filled],
+            np.asarray(state.archive.fitness)[filled],
+            np.asarray(descriptor.lower),
+            np.asarray(descriptor.upper),
+            out / "archive.png",
+        )
+    scorer = algorithm.scorer
     if env.layout is not None and "position" in env.rollout_extras:
         paths, best = elite_paths(scorer, state.archive, batch_size)
         plot_arena(env.layout, paths, best, out / "arena.png")
