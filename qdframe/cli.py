@@ -12,6 +12,7 @@ import yaml
 from pydantic import ValidationError
 
 from .devices import expose_cpu_cores
+from .run import OutputDirectoryError
 
 PRESETS = resources.files("qdframe") / "presets"
 """Where the preset YAML files ship inside the package."""
@@ -89,7 +90,6 @@ def command_run(arguments: argparse.Namespace) -> int:
     vmapped program, and a summary over seeds and configs is written.
     """
     from .experiment import Experiment
-    from .summary import write_summary
 
     several = len(arguments.config) > 1
     seeds = parse_seeds(arguments.seeds) if arguments.seeds is not None else None
@@ -110,9 +110,21 @@ def command_run(arguments: argparse.Namespace) -> int:
         except ValidationError as error:
             print(f"{config}: {format_validation_error(error)}", file=sys.stderr)
             return 2
-    if seeds is None and not several:
+    try:
+        return _run(experiments, arguments, seeds, base)
+    except OutputDirectoryError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+def _run(experiments: dict, arguments: argparse.Namespace, seeds: list[int] | None, base: Path | None) -> int:
+    """Run validated experiments: one alone, or each once per seed followed by a summary."""
+    from .summary import write_summary
+
+    options = {"progress": not arguments.quiet, "resume": arguments.resume, "overwrite": arguments.overwrite}
+    if seeds is None and len(experiments) == 1:
         [experiment] = experiments.values()
-        result = experiment.run(progress=not arguments.quiet)
+        result = experiment.run(**options)
         print(f"best fitness {result.best_fitness:.2f}, coverage {100 * result.metrics['coverage'][-1]:.1f}%")
         solved = result.solved_generation
         print(f"solved at generation {solved}" if solved is not None else "not solved")
@@ -121,9 +133,7 @@ def command_run(arguments: argparse.Namespace) -> int:
     runs = {}
     for name, experiment in experiments.items():
         chosen = seeds if seeds is not None else [experiment.seed]
-        results = experiment.run_seeds(
-            chosen, parallel=arguments.parallel_seeds, progress=not arguments.quiet
-        )
+        results = experiment.run_seeds(chosen, parallel=arguments.parallel_seeds, **options)
         runs[name] = (chosen, results)
     summary_dir = base if base is not None else Path("runs") / "-vs-".join(experiments)
     print(write_summary(summary_dir, runs))
@@ -167,6 +177,12 @@ def parser() -> argparse.ArgumentParser:
         default=None,
         metavar="N",
         help="seeds per vmapped program (default: what fits)",
+    )
+    run.add_argument(
+        "--resume", action="store_true", help="continue from the newest readable checkpoint in the output"
+    )
+    run.add_argument(
+        "--overwrite", action="store_true", help="replace an output directory that holds another run"
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(handler=command_run)

@@ -14,7 +14,14 @@ from typing import TYPE_CHECKING, Annotated, Any, Union
 import equinox as eqx
 import jax
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, PositiveInt
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeInt,
+    PositiveInt,
+    field_validator,
+)
 
 from .map_elites import MAPElites, QDState
 from .protocols import Archive, Env
@@ -60,6 +67,20 @@ class Experiment(BaseModel):
     seed: NonNegativeInt = 0
     output_dir: Path | None = None
     log_every: PositiveInt = 50
+    checkpoint_every: PositiveInt | None = None
+    checkpoint_keep: PositiveInt = 2
+
+    @field_validator("checkpoint_every")
+    @classmethod
+    def _checkpoints_at_chunk_ends(cls, every: int | None, info: Any) -> int | None:
+        """Checkpoints fall where compiled chunks end, so a resumed run repeats the same chunks.
+
+        ``info`` is pydantic's ``ValidationInfo``, a protocol that runtime type checks cannot test.
+        """
+        log_every = info.data.get("log_every")
+        if every is not None and log_every is not None and every % log_every:
+            raise ValueError(f"must be a multiple of log_every ({log_every}), got {every}")
+        return every
 
     @classmethod
     def from_file(cls, path: str | Path) -> Experiment:
@@ -92,22 +113,34 @@ class Experiment(BaseModel):
         state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=keys["run"])
         return Assembly(env=env, algorithm=algorithm, state=state)
 
-    def run(self, *, progress: bool = True) -> RunResult:
-        """Build and run for ``generations``, writing results to ``output_dir`` if set."""
+    def run(self, *, progress: bool = True, resume: bool = False, overwrite: bool = False) -> RunResult:
+        """Build and run for ``generations``, writing results to ``output_dir`` if set.
+
+        ``resume`` continues from the newest readable checkpoint in ``output_dir``;
+        ``overwrite`` replaces an ``output_dir`` that holds a different run.
+        """
         from .run import run_experiment
 
-        return run_experiment(self, progress=progress)
+        return run_experiment(self, progress=progress, resume=resume, overwrite=overwrite)
 
     def run_seeds(
-        self, seeds: list[int], *, parallel: int | None = None, progress: bool = True
+        self,
+        seeds: list[int],
+        *,
+        parallel: int | None = None,
+        progress: bool = True,
+        resume: bool = False,
+        overwrite: bool = False,
     ) -> list[RunResult]:
         """Run once per seed, ``parallel`` seeds at a time vmapped (default: as many as fit).
 
-        Seed ``k`` writes to ``output_dir/seed<k>``.
+        Seed ``k`` writes to ``output_dir/seed<k>``; ``resume`` and ``overwrite`` as in `run`.
         """
         from .run import run_seeds
 
-        return run_seeds(self, seeds, parallel=parallel, progress=progress)
+        return run_seeds(
+            self, seeds, parallel=parallel, progress=progress, resume=resume, overwrite=overwrite
+        )
 
 
 def _build(field: str, make: Any) -> Any:

@@ -8,8 +8,10 @@ killed run keeps every finished chunk) and to update the progress bar.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,6 +23,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .archive_io import save_archive
+from .checkpoint import checkpoints, load_latest, save_checkpoint
 from .devices import shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
 from .plots import plot_archive, plot_arena, plot_progress
@@ -29,7 +32,15 @@ if TYPE_CHECKING:
     from .experiment import Experiment
     from .protocols import Archive, Env, Scorer
 
-METRIC_COLUMNS = ("generation", "max_fitness", "mean_fitness", "qd_score", "coverage", "seconds")
+METRIC_COLUMNS = (
+    "generation",
+    "max_fitness",
+    "mean_fitness",
+    "qd_score",
+    "coverage",
+    "rejected",
+    "seconds",
+)
 
 
 @dataclass(frozen=True)
@@ -53,13 +64,21 @@ class RunResult:
         return int(self.metrics["generation"][hits[0]]) if hits.size else None
 
 
-def run_experiment(experiment: Experiment, *, progress: bool = True) -> RunResult:
+def run_experiment(
+    experiment: Experiment, *, progress: bool = True, resume: bool = False, overwrite: bool = False
+) -> RunResult:
     """Build ``experiment``, run its generations in compiled chunks, and write its results."""
-    return run_together([experiment], progress=progress)[0]
+    return run_together([experiment], progress=progress, resume=resume, overwrite=overwrite)[0]
 
 
 def run_seeds(
-    experiment: Experiment, seeds: list[int], *, parallel: int | None = None, progress: bool = True
+    experiment: Experiment,
+    seeds: list[int],
+    *,
+    parallel: int | None = None,
+    progress: bool = True,
+    resume: bool = False,
+    overwrite: bool = False,
 ) -> list[RunResult]:
     """``experiment`` once per seed, ``parallel`` seeds at a time as one vmapped program.
 
@@ -84,7 +103,8 @@ def run_seeds(
         parallel = max(1, parallel - parallel % devices) if parallel >= devices else parallel
     results: list[RunResult] = []
     for begin in range(0, len(copies), parallel):
-        results += run_together(copies[begin : begin + parallel], progress=progress)
+        group = copies[begin : begin + parallel]
+        results += run_together(group, progress=progress, resume=resume, overwrite=overwrite)
     return results
 
 
@@ -129,30 +149,52 @@ def _index(tree: object, i: int) -> object:
     return jax.tree.map(lambda leaf: leaf[i], tree)
 
 
-def run_together(experiments: list[Experiment], *, progress: bool = True) -> list[RunResult]:
+class OutputDirectoryError(ValueError):
+    """An output directory already holds another run, or a run that should be resumed."""
+
+
+def run_together(
+    experiments: list[Experiment], *, progress: bool = True, resume: bool = False, overwrite: bool = False
+) -> list[RunResult]:
     """Run experiments that differ only in seed and output directory side by side.
 
     One experiment runs as it is; several run as one program vmapped over seeds,
     with the seed axis split over the devices (`shard_seeds`). Generations run
     ``log_every`` at a time; after each chunk every run's ``metrics.csv`` is
-    appended and flushed.
+    appended and flushed, and every ``checkpoint_every`` generations each run
+    writes a checkpoint. ``resume`` continues from the newest checkpoint all
+    runs have; ``overwrite`` replaces an output directory holding another run.
     """
     start = time.perf_counter()
     first = experiments[0]
+    for experiment in experiments:
+        _claim_output(experiment, resume=resume, overwrite=overwrite)
     assemblies = [experiment.build() for experiment in experiments]
     env = assemblies[0].env
+    states = [assembly.state for assembly in assemblies]
+    history: list[dict[str, np.ndarray]] = [{} for _ in experiments]
+    if resume:
+        states, history = _resume(experiments, states, history)
+    done = int(states[0].generation)
     if len(assemblies) == 1:
-        algorithm, state = assemblies[0].algorithm, assemblies[0].state
+        algorithm, state = assemblies[0].algorithm, states[0]
         advance = run_compiled
     else:
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
-        state = shard_seeds(stack_trees([assembly.state for assembly in assemblies]), len(assemblies))
+        state = shard_seeds(stack_trees(states), len(assemblies))
         advance = run_vmapped
-    writers = [_MetricsWriter(experiment) for experiment in experiments]
-    rows: list[dict[str, np.ndarray]] = []
+    writers = [
+        _MetricsWriter(experiment, rows) for experiment, rows in zip(experiments, history, strict=True)
+    ]
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
-    bar = tqdm(total=first.generations, disable=not progress, unit="gen", dynamic_ncols=True, desc=label)
-    done = 0
+    bar = tqdm(
+        total=first.generations,
+        initial=done,
+        disable=not progress,
+        unit="gen",
+        dynamic_ncols=True,
+        desc=label,
+    )
     while done < first.generations:
         chunk = min(first.log_every, first.generations - done)
         state, metrics = advance(algorithm, state, chunk)
@@ -164,10 +206,18 @@ def run_together(experiments: list[Experiment], *, progress: bool = True) -> lis
             np.arange(done + 1, done + chunk + 1), (len(experiments), chunk)
         )
         metrics["seconds"] = np.full((len(experiments), chunk), elapsed)
-        rows.append(metrics)
-        for i, writer in enumerate(writers):
-            writer.append({name: value[i] for name, value in metrics.items()})
         done += chunk
+        for i, (experiment, writer) in enumerate(zip(experiments, writers, strict=True)):
+            rows = {name: metrics[name][i] for name in METRIC_COLUMNS}
+            history[i] = {
+                name: np.concatenate([history[i][name], rows[name]]) if history[i] else rows[name]
+                for name in METRIC_COLUMNS
+            }
+            writer.append(rows)
+            every = experiment.checkpoint_every
+            if experiment.output_dir is not None and every is not None and done % every == 0:
+                own = state if len(experiments) == 1 else _index(state, i)
+                save_checkpoint(experiment.output_dir, own, history[i], experiment.checkpoint_keep)
         bar.update(chunk)
         bar.set_postfix(
             best=f"{metrics['max_fitness'][:, -1].max():.2f}",
@@ -176,16 +226,15 @@ def run_together(experiments: list[Experiment], *, progress: bool = True) -> lis
     bar.close()
     results = []
     for i, (experiment, writer) in enumerate(zip(experiments, writers, strict=True)):
-        history = {name: np.concatenate([row[name][i] for row in rows]) for name in METRIC_COLUMNS}
         final = state if len(experiments) == 1 else _index(state, i)
         own = algorithm if len(experiments) == 1 else _index(algorithm, i)
         writer.close()
         if experiment.output_dir is not None:
-            _write_results(experiment.output_dir, env, own, final, history, experiment.batch_size)
+            _write_results(experiment.output_dir, env, own, final, history[i], experiment.batch_size)
         results.append(
             RunResult(
                 state=final,
-                metrics=history,
+                metrics=history[i],
                 solved_threshold=env.solved_threshold,
                 output_dir=experiment.output_dir,
             )
@@ -193,10 +242,60 @@ def run_together(experiments: list[Experiment], *, progress: bool = True) -> lis
     return results
 
 
-class _MetricsWriter:
-    """Writes ``config.json`` at once and ``metrics.csv`` chunk by chunk (nothing if no output dir)."""
+def _claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> None:
+    """Refuse an output directory holding another run (or a resumable one) unless told what to do."""
+    out = experiment.output_dir
+    if out is None or not (out / "config.json").exists():
+        if resume:
+            raise OutputDirectoryError(f"--resume: {out} holds no run to resume")
+        return
+    if overwrite:
+        for old in checkpoints(out):
+            old.unlink()
+        return
+    held = json.loads((out / "config.json").read_text())
+    wanted = json.loads(experiment.model_dump_json())
+    if held != wanted:
+        changed = sorted(key for key in held.keys() | wanted.keys() if held.get(key) != wanted.get(key))
+        raise OutputDirectoryError(
+            f"{out} holds a different run (fields that differ: {', '.join(changed)}); "
+            "choose another output directory or pass --overwrite"
+        )
+    if not resume and checkpoints(out):
+        raise OutputDirectoryError(
+            f"{out} holds checkpoints of this run: pass --resume to continue it or --overwrite to start over"
+        )
 
-    def __init__(self, experiment: Experiment):
+
+def _resume(
+    experiments: list[Experiment], states: list[QDState], history: list[dict[str, np.ndarray]]
+) -> tuple[list[QDState], list[dict[str, np.ndarray]]]:
+    """States and metrics from the newest checkpoint that every run has (fresh ones if none)."""
+    latest = [load_latest(e.output_dir, s, METRIC_COLUMNS) for e, s in zip(experiments, states, strict=True)]
+    if any(found is None for found in latest):
+        warnings.warn("no readable checkpoint for every run: starting from generation 0", stacklevel=3)
+        return states, history
+    generation = min(int(found[0].generation) for found in latest)
+    if any(int(found[0].generation) != generation for found in latest):
+        latest = [
+            load_latest(e.output_dir, s, METRIC_COLUMNS, at_most=generation)
+            for e, s in zip(experiments, states, strict=True)
+        ]
+        if any(found is None or int(found[0].generation) != generation for found in latest):
+            warnings.warn("the runs have no checkpoint in common: starting from generation 0", stacklevel=3)
+            return states, history
+    return [found[0] for found in latest], [found[1] for found in latest]
+
+
+class _MetricsWriter:
+    """Writes ``config.json`` at once and ``metrics.csv`` chunk by chunk (nothing if no output dir).
+
+    ``rows`` are the metrics of generations already run (from a checkpoint);
+    ``metrics.csv`` is rewritten with them, dropping rows a killed run wrote after
+    its last checkpoint.
+    """
+
+    def __init__(self, experiment: Experiment, rows: dict[str, np.ndarray]):
         self.file = None
         out = experiment.output_dir
         if out is not None:
@@ -205,9 +304,10 @@ class _MetricsWriter:
             self.file = (out / "metrics.csv").open("w", newline="")
             self.writer = csv.writer(self.file)
             self.writer.writerow(METRIC_COLUMNS)
+            self.append(rows)
 
     def append(self, metrics: dict[str, np.ndarray]) -> None:
-        if self.file is not None:
+        if self.file is not None and metrics:
             self.writer.writerows(zip(*(metrics[column] for column in METRIC_COLUMNS), strict=True))
             self.file.flush()
 

@@ -1,0 +1,71 @@
+"""Checkpoints: a run's complete state, written atomically, the last few kept.
+
+A checkpoint holds the whole `QDState` (archive, emitter state with its replay
+buffer and optimiser moments, descriptor state, random key, generation) and
+every metric so far, in ``<output_dir>/checkpoints/generation-<N>.npz``. It is
+written to a temporary file, flushed to disk and renamed, so a run killed while
+writing leaves the previous checkpoints intact. Loading goes from the newest
+file back and skips, with a warning, any that cannot be read.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from .archive_io import ArchiveFileError, load_tree, save_tree
+from .map_elites import QDState
+
+DIRECTORY = "checkpoints"
+METRIC_PREFIX = "metrics/"
+
+
+def checkpoint_path(output_dir: Path, generation: int) -> Path:
+    """Where the checkpoint after ``generation`` goes."""
+    return output_dir / DIRECTORY / f"generation-{generation:09d}.npz"
+
+
+def save_checkpoint(output_dir: Path, state: QDState, metrics: dict[str, np.ndarray], keep: int) -> Path:
+    """Write ``state`` and ``metrics`` (one row per generation so far) atomically; keep the last ``keep``."""
+    path = checkpoint_path(output_dir, int(state.generation))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    with partial.open("wb") as file:
+        save_tree(file, state, **{METRIC_PREFIX + name: value for name, value in metrics.items()})
+        file.flush()
+        os.fsync(file.fileno())
+    os.replace(partial, path)
+    for old in checkpoints(output_dir)[:-keep]:
+        old.unlink()
+    return path
+
+
+def checkpoints(output_dir: Path) -> list[Path]:
+    """The checkpoint files of a run, oldest first."""
+    return sorted((output_dir / DIRECTORY).glob("generation-*.npz"))
+
+
+def load_latest(
+    output_dir: Path, like: QDState, columns: tuple[str, ...], *, at_most: int | None = None
+) -> tuple[QDState, dict[str, np.ndarray]] | None:
+    """The newest readable checkpoint (no later than generation ``at_most``), or ``None``.
+
+    ``like`` is a freshly built state of the same experiment; unreadable or
+    mismatching files are skipped with a warning naming them.
+    """
+    for path in reversed(checkpoints(output_dir)):
+        generation = int(path.stem.removeprefix("generation-"))
+        if at_most is not None and generation > at_most:
+            continue
+        try:
+            state, extras = load_tree(path, like, tuple(METRIC_PREFIX + name for name in columns))
+        except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as error:
+            reason = error if isinstance(error, ArchiveFileError) else f"{type(error).__name__}: {error}"
+            warnings.warn(f"skipping unreadable checkpoint {path}: {reason}", stacklevel=2)
+            continue
+        return state, {name.removeprefix(METRIC_PREFIX): value for name, value in extras.items()}
+    return None

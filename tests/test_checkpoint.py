@@ -1,0 +1,110 @@
+"""Runs that survive: checkpoints, exact resume after SIGKILL or a corrupt file, guarded outputs."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from qdframe import Experiment
+from qdframe.checkpoint import checkpoints
+from qdframe.run import OutputDirectoryError
+
+TINY = {
+    "env": {"name": "point-maze", "episode_length": 30},
+    "policy": {"name": "mlp", "hidden": [8]},
+    "descriptor": {"name": "last-position"},
+    "archive": {"name": "cvt", "centroids": 32, "samples": 1000},
+    "batch_size": 8,
+    "generations": 8,
+    "log_every": 2,
+    "checkpoint_every": 2,
+    "checkpoint_keep": 3,
+}
+
+
+def metrics_without_time(out):
+    with (out / "metrics.csv").open() as file:
+        rows = list(csv.DictReader(file))
+    return [{name: value for name, value in row.items() if name != "seconds"} for row in rows]
+
+
+def archive_arrays(out):
+    with np.load(out / "archive.npz") as data:
+        return {name: data[name] for name in data.files}
+
+
+def assert_same_run(one, other):
+    assert metrics_without_time(one) == metrics_without_time(other)
+    first, second = archive_arrays(one), archive_arrays(other)
+    assert first.keys() == second.keys()
+    for name in first:
+        np.testing.assert_array_equal(first[name], second[name], err_msg=name)
+
+
+def test_checkpoint_every_must_fall_on_chunk_ends():
+    with pytest.raises(ValueError, match="(?s)checkpoint_every.*multiple of log_every"):
+        Experiment.model_validate(TINY | {"checkpoint_every": 3})
+
+
+@pytest.mark.slow
+def test_a_truncated_newest_checkpoint_is_skipped_and_the_run_resumes_from_the_one_before(tmp_path):
+    whole, broken = tmp_path / "whole", tmp_path / "broken"
+    Experiment.model_validate(TINY | {"output_dir": str(whole)}).run(progress=False)
+    experiment = Experiment.model_validate(TINY | {"output_dir": str(broken)})
+    experiment.run(progress=False)
+    kept = checkpoints(broken)
+    assert [path.name for path in kept] == [f"generation-00000000{g}.npz" for g in (4, 6, 8)]
+    kept[-1].write_bytes(kept[-1].read_bytes()[:200])
+    with pytest.warns(UserWarning, match="skipping unreadable checkpoint.*generation-000000008"):
+        result = experiment.run(progress=False, resume=True)
+    assert result.metrics["generation"].tolist() == list(range(1, 9))
+    assert_same_run(whole, broken)
+
+
+@pytest.mark.slow
+def test_a_run_killed_mid_way_resumes_to_the_very_same_result(tmp_path):
+    config = tmp_path / "config.yaml"
+    config.write_text(yaml.safe_dump(TINY | {"generations": 400, "checkpoint_every": 4, "log_every": 2}))
+
+    def command(out, *extra):
+        return [sys.executable, "-m", "qdframe", "run", str(config), "--out", str(out), "--quiet", *extra]
+
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    subprocess.run(command(whole), check=True, capture_output=True)
+    process = subprocess.Popen(command(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while not any(int(path.stem[-9:]) >= 40 for path in checkpoints(killed)):
+        assert process.poll() is None, "the run ended before it could be killed"
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (killed / "archive.npz").exists()
+    done = int(checkpoints(killed)[-1].stem[-9:])
+    assert done < 400
+    subprocess.run(command(killed, "--resume"), check=True, capture_output=True)
+    assert_same_run(whole, killed)
+
+
+@pytest.mark.slow
+def test_an_output_directory_holding_another_run_is_not_overwritten_without_asking(tmp_path):
+    out = tmp_path / "run"
+    Experiment.model_validate(TINY | {"output_dir": str(out)}).run(progress=False)
+    other = Experiment.model_validate(TINY | {"output_dir": str(out), "batch_size": 16})
+    with pytest.raises(OutputDirectoryError, match="different run.*batch_size.*--overwrite"):
+        other.run(progress=False)
+    same = Experiment.model_validate(TINY | {"output_dir": str(out)})
+    with pytest.raises(OutputDirectoryError, match="--resume"):
+        same.run(progress=False)
+    other.run(progress=False, overwrite=True)
+    assert metrics_without_time(out)[0]["generation"] == "1"
+    with pytest.raises(OutputDirectoryError, match="no run to resume"):
+        Experiment.model_validate(TINY | {"output_dir": str(tmp_path / "empty")}).run(
+            progress=False, resume=True
+        )
