@@ -61,12 +61,17 @@ class MAPElites(eqx.Module):
         )
 
     def step(self, state: QDState) -> tuple[QDState, dict[str, Float[Array, ""]]]:
-        """One generation: ask, score, describe, insert, update the descriptor, tell the emitter."""
+        """One generation: ask, score, describe, insert, update the descriptor, tell the emitter.
+
+        The metrics are the archive's plus ``rejected``: offspring whose fitness
+        or descriptor was NaN or infinite, which the archive never admits.
+        """
         key, ask_key, score_key, describe_key, update_key, tell_key = jax.random.split(state.key, 6)
         offspring = self.emitter.ask(state.emitter_state, state.archive, key=ask_key)
         fitness, rollout = self.scorer(offspring, key=score_key)
         descriptors = self.descriptor(state.descriptor_state, rollout, key=describe_key)
         archive, _ = state.archive.add(offspring, descriptors, fitness)
+        finite = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(descriptors), axis=1)
         descriptor_state = self.descriptor.update(state.descriptor_state, rollout, key=update_key)
         emitter_state = self.emitter.tell(
             state.emitter_state, archive, offspring, fitness, rollout, key=tell_key
@@ -78,7 +83,8 @@ class MAPElites(eqx.Module):
             key=key,
             generation=state.generation + 1,
         )
-        return state, archive.metrics(self.fitness_offset)
+        rejected = jnp.sum(~finite).astype(jnp.float32)
+        return state, archive.metrics(self.fitness_offset) | {"rejected": rejected}
 
     def run(
         self, state: QDState, generations: int

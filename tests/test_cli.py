@@ -100,6 +100,7 @@ def test_each_preset_runs_end_to_end_and_writes_its_results(preset, tmp_path, ca
         "mean_fitness",
         "qd_score",
         "coverage",
+        "rejected",
         "seconds",
     ]
     assert [int(row["generation"]) for row in rows] == [1, 2, 3, 4]

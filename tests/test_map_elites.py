@@ -32,7 +32,7 @@ def copy(state):
 def test_generations_scan_with_metrics_for_each(assembly):
     state, metrics = run_compiled(assembly.algorithm, copy(assembly.state), 6)
     assert int(state.generation) == 6
-    assert set(metrics) == {"max_fitness", "mean_fitness", "qd_score", "coverage"}
+    assert set(metrics) == {"max_fitness", "mean_fitness", "qd_score", "coverage", "rejected"}
     assert all(np.asarray(value).shape == (6,) for value in metrics.values())
     # An elitist archive never loses a niche nor its best score.
     assert np.all(np.diff(np.asarray(metrics["coverage"])) >= 0)
@@ -59,3 +59,23 @@ def test_a_generation_is_one_compiled_program_without_host_calls(assembly):
     )
     assert "while" in text  # the rollout's scan is inside the same program
     assert "callback" not in text  # and nothing in it calls back to Python
+
+
+class HalfNaN(eqx.Module):
+    """A scorer whose every other fitness is NaN: those offspring must be counted, never inserted."""
+
+    inner: eqx.Module
+
+    def __call__(self, genotypes, *, key):
+        fitness, rollout = self.inner(genotypes, key=key)
+        return fitness.at[::2].set(jnp.nan), rollout
+
+
+def test_non_finite_fitness_is_counted_as_rejected_and_never_enters_the_archive(assembly):
+    algorithm = eqx.tree_at(lambda a: a.scorer, assembly.algorithm, HalfNaN(assembly.algorithm.scorer))
+    state, metrics = run_compiled(algorithm, copy(assembly.state), 3)
+    np.testing.assert_array_equal(metrics["rejected"], [8.0, 8.0, 8.0])
+    fitness = np.asarray(state.archive.fitness)
+    assert not np.isnan(fitness).any()
+    _, clean = run_compiled(assembly.algorithm, copy(assembly.state), 3)
+    np.testing.assert_array_equal(clean["rejected"], [0.0, 0.0, 0.0])
