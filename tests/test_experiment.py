@@ -1,9 +1,17 @@
 """Experiment validation: errors name the field and the allowed values, before any compile."""
 
+import contextlib
+import io
+import json
+
 import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from qdframe import Experiment
+from qdframe.cli import main
 
 
 def problems(config: dict) -> list[dict]:
@@ -84,3 +92,74 @@ def test_configs_round_trip_through_json(tmp_path):
     path = tmp_path / "config.json"
     path.write_text(experiment.model_dump_json())
     assert Experiment.from_file(path) == experiment
+
+
+# Each entry: (dotted path, a value that field must refuse). "+" adds an unknown key there.
+MALFORMED = [
+    ("batch_size", -1),
+    ("batch_size", 0),
+    ("batch_size", "many"),
+    ("batch_size", [128]),
+    ("generations", 1.5),
+    ("generations", None),
+    ("seed", -1),
+    ("log_every", 0),
+    ("checkpoint_every", -2),
+    ("checkpoint_keep", 0),
+    ("env.episode_length", 0),
+    ("env.actions", "teleport"),
+    ("policy.hidden", [-8]),
+    ("policy.hidden", "64"),
+    ("descriptor.bins", 0),
+    ("descriptor.samples", {"n": 5}),
+    ("archive.centroids", -1001),
+    ("emitter.iso_sigma", "wide"),
+    ("emitter.name", "teleporter"),
+    ("descriptor", {}),
+    ("+", 1),
+    ("env.+", 1),
+    ("archive.+", True),
+]
+VALID = {
+    "env": {"name": "point-maze", "episode_length": 30},
+    "policy": {"name": "mlp", "hidden": [8]},
+    "descriptor": {"name": "occupancy", "bins": 16, "samples": 500},
+    "archive": {"name": "cvt", "centroids": 32},
+    "emitter": {"name": "iso-line"},
+    "batch_size": 8,
+    "generations": 4,
+}
+
+
+def malformed(mutations: list[tuple[str, object]]) -> tuple[dict, set[str]]:
+    config = json.loads(json.dumps(VALID))
+    touched = set()
+    for path, value in mutations:
+        *parents, leaf = path.split(".")
+        node = config
+        for part in parents:
+            node = node[part]
+        if leaf == "+":
+            leaf = "unknown_option"
+        node[leaf] = value
+        touched.add(parents[0] if parents else leaf)
+    return config, touched
+
+
+@settings(deadline=None, max_examples=40)
+@given(
+    mutations=st.lists(st.sampled_from(MALFORMED), min_size=1, max_size=3, unique_by=lambda entry: entry[0])
+)
+def test_malformed_configs_fail_validation_naming_the_field_and_never_reach_jax(mutations, tmp_path_factory):
+    config, touched = malformed(mutations)
+    with pytest.raises(ValidationError) as caught:
+        Experiment.model_validate(config)
+    named = {str(problem["loc"][0]) for problem in caught.value.errors() if problem["loc"]}
+    assert named <= touched | {"unknown_option"} and named
+    path = tmp_path_factory.mktemp("config") / "bad.yaml"
+    path.write_text(yaml.safe_dump(config))
+    with contextlib.redirect_stderr(io.StringIO()) as stderr:
+        assert main(["run", str(path), "--quiet"]) == 2
+    message = stderr.getvalue()
+    assert "Traceback" not in message and "jax" not in message
+    assert any(field in message for field in named)
