@@ -25,6 +25,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Concepts: concepts.md
+  - Tasks: tasks.md
   - Configuration: configuration.md
   - Benchmarks: benchmarks.md
   - API reference:
