@@ -1,0 +1,85 @@
+"""Environment steps per second of the Brax tasks at batch 128, with and without their walls.
+
+Each task is stepped ``--steps`` steps under uniform random actions, vmapped
+over the batch and scanned over time, compiled once and timed as the median
+of ``--repeats`` calls. The walls' cost is the ratio of the two figures
+measured one after the other in this process. With ``--generation`` it also
+times one generation (after compile) of each task's paper-scale occupancy
+preset, the number that tells how long a run here takes.
+
+    python benchmarks/physics_steps.py
+    python benchmarks/physics_steps.py --backend mjx --generation
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import jax
+import jax.numpy as jnp
+
+from qdframe import Experiment
+from qdframe.cli import load_raw
+from qdframe.envs.ant_maze import AntMazeConfig, AntMazeNoJumpConfig
+from qdframe.envs.ant_trap import AntTrapConfig
+from qdframe.envs.walker2d import Walker2DConfig
+from qdframe.map_elites import run_compiled
+
+from timing import median_seconds
+
+
+def steps_per_second(env, batch: int, steps: int, repeats: int) -> float:
+    def episode(key):
+        reset_key, action_key = jax.random.split(key)
+        actions = jax.random.uniform(action_key, (steps, env.action_size), minval=-1.0, maxval=1.0)
+        return jax.lax.scan(
+            lambda state, action: (env.step(state, action), None), env.reset(reset_key), actions
+        )[0]
+
+    rollout = jax.jit(jax.vmap(episode))
+    keys = jax.random.split(jax.random.key(0), batch)
+    return batch * steps / median_seconds(lambda: rollout(keys).obs, repeats)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--backend", default=None, help="Brax pipeline (default: each task's own)")
+    parser.add_argument("--batch", type=int, default=128)
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--generation", action="store_true", help="also time one paper-scale generation")
+    arguments = parser.parse_args()
+    pipeline = {} if arguments.backend is None else {"backend": arguments.backend}
+    tasks = {
+        "walker2d": (Walker2DConfig(**pipeline), None),
+        "ant-trap": (AntTrapConfig(**pipeline), AntTrapConfig(walls=False, **pipeline)),
+        "ant-maze": (AntMazeConfig(**pipeline), AntMazeConfig(walls=False, **pipeline)),
+        "ant-maze-nojump": (AntMazeNoJumpConfig(**pipeline), None),
+    }
+    print(f"batch {arguments.batch}, {arguments.steps} steps per call, on {jax.devices()[0].device_kind}")
+    print(f"{'task':<18}{'pipeline':<12}{'steps/s':>10}{'no walls':>12}{'walls cost':>12}")
+    for name, (config, open_config) in tasks.items():
+        env = config.build()
+        rate = steps_per_second(env, arguments.batch, arguments.steps, arguments.repeats)
+        line = f"{name:<18}{env.backend:<12}{rate:10.0f}"
+        if open_config is not None:
+            free = steps_per_second(open_config.build(), arguments.batch, arguments.steps, arguments.repeats)
+            line += f"{free:12.0f}{free / rate:11.2f}x"
+        print(line, flush=True)
+    if arguments.generation:
+        for preset in ("walker2d-occupancy", "ant-trap-occupancy", "ant-maze-occupancy"):
+            raw = load_raw(preset) | {"output_dir": None}
+            if arguments.backend is not None:
+                raw["env"] = raw["env"] | pipeline
+            assembly = Experiment.model_validate(raw).build()
+            seconds = median_seconds(
+                lambda assembly=assembly: run_compiled(
+                    assembly.algorithm, jax.tree.map(jnp.copy, assembly.state), 1
+                ),
+                1,
+            )
+            print(f"{preset}: one generation (batch 128, paper scale) {seconds:.1f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
