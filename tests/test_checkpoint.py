@@ -108,3 +108,16 @@ def test_an_output_directory_holding_another_run_is_not_overwritten_without_aski
         Experiment.model_validate(TINY | {"output_dir": str(tmp_path / "empty")}).run(
             progress=False, resume=True
         )
+
+
+@pytest.mark.slow
+def test_seeds_run_together_resume_from_the_newest_generation_they_all_have(tmp_path):
+    experiment = Experiment.model_validate(TINY | {"output_dir": str(tmp_path)})
+    first = experiment.run_seeds([0, 1], parallel=2, progress=False)
+    newest = checkpoints(tmp_path / "seed1")[-1]
+    newest.write_bytes(b"")
+    with pytest.warns(UserWarning, match="skipping unreadable checkpoint"):
+        again = experiment.run_seeds([0, 1], parallel=2, progress=False, resume=True)
+    for before, after in zip(first, again, strict=True):
+        np.testing.assert_array_equal(before.metrics["max_fitness"], after.metrics["max_fitness"])
+        np.testing.assert_array_equal(before.state.archive.fitness, after.state.archive.fitness)
