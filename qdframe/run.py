@@ -149,6 +149,10 @@ def _index(tree: object, i: int) -> object:
     return jax.tree.map(lambda leaf: leaf[i], tree)
 
 
+RUN_FILES = ("config.json", "metrics.csv", "archive.npz", "progress.png", "arena.png", "archive.png")
+"""What a run writes into its output directory (besides ``checkpoints/``); ``overwrite`` removes them."""
+
+
 class OutputDirectoryError(ValueError):
     """An output directory already holds another run, or a run that should be resumed."""
 
@@ -250,8 +254,8 @@ def _claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> N
             raise OutputDirectoryError(f"--resume: {out} holds no run to resume")
         return
     if overwrite:
-        for old in checkpoints(out):
-            old.unlink()
+        for old in [*checkpoints(out), *(out / name for name in RUN_FILES)]:
+            old.unlink(missing_ok=True)
         return
     held = json.loads((out / "config.json").read_text())
     wanted = json.loads(experiment.model_dump_json())
