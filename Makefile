@@ -17,7 +17,7 @@ run: $(BIN)/qdframe
 	$(BIN)/qdframe run $(PRESET) $(ARGS)
 
 test: $(BIN)/qdframe
-	$(BIN)/ruff check qdframe tests benchmarks plugins
+	$(BIN)/ruff check qdframe tests benchmarks plugins scripts
 	$(BIN)/python -m pytest $(ARGS)
 
 test-all: $(BIN)/qdframe

@@ -31,14 +31,22 @@ def plot_progress(metrics: Mapping[str, np.ndarray], solved_threshold: float, pa
     plt.close(figure)
 
 
-def plot_arena(layout: Layout, paths: Sequence[np.ndarray], best: int, path: Path) -> None:
+def plot_arena(
+    layout: Layout,
+    paths: Sequence[np.ndarray],
+    best: int,
+    path: Path,
+    *,
+    title: str | None = None,
+    best_label: str = "best elite",
+) -> None:
     """The arena from above: walls, goal, every elite's path (grey) and the best (red)."""
     figure, axes = plt.subplots(figsize=(5.5, 5.5), constrained_layout=True)
     x_min, x_max, y_min, y_max = layout.bounds
     for trajectory in paths:
         axes.plot(trajectory[:, 0], trajectory[:, 1], color="0.55", alpha=0.35, linewidth=0.7)
     if paths:
-        axes.plot(paths[best][:, 0], paths[best][:, 1], color="tab:red", linewidth=2.0, label="best elite")
+        axes.plot(paths[best][:, 0], paths[best][:, 1], color="tab:red", linewidth=2.0, label=best_label)
         axes.plot(*paths[best][-1], "o", color="tab:red")
     for wx0, wx1, wy0, wy1 in layout.walls:
         axes.add_patch(Rectangle((wx0, wy0), wx1 - wx0, max(wy1 - wy0, 0.012), color="black"))
@@ -59,7 +67,7 @@ def plot_arena(layout: Layout, paths: Sequence[np.ndarray], best: int, path: Pat
         xlim=(x_min, x_max),
         ylim=(y_min, y_max),
         aspect="equal",
-        title=f"{len(paths)} elites' paths",
+        title=title or f"paths of {len(paths)} elites",
     )
     axes.legend(loc="lower right")
     figure.savefig(path, dpi=120)
