@@ -16,7 +16,8 @@ ENV = lookup("envs", "point-maze")().build()
 @pytest.mark.parametrize("name", sorted(components("descriptors")))
 def test_descriptors_implement_the_protocol(name):
     options = {"occupancy": {"bins": 8, "samples": 100}}.get(name, {})
-    descriptor = lookup("descriptors", name)(**options).build(ENV, key=KEY)
+    env = lookup("envs", "walker2d")().build() if name == "foot-contact" else ENV
+    descriptor = lookup("descriptors", name)(**options).build(env, key=KEY)
     assert isinstance(descriptor, Descriptor)
     assert descriptor.lower.shape == descriptor.upper.shape == (descriptor.size,)
 
@@ -30,14 +31,23 @@ def test_archives_implement_the_protocol(name):
     assert not archive.filled.any()
 
 
-def test_env_scorer_and_emitter_implement_their_protocols():
-    assert isinstance(ENV, Env)
+@pytest.mark.parametrize("name", sorted(components("envs")))
+def test_envs_implement_the_protocol(name):
+    env = lookup("envs", name)().build()
+    assert isinstance(env, Env)
+    assert len(env.position_bounds[0]) == len(env.position_bounds[1]) == 2
+    assert "position" in env.rollout_extras
+
+
+def test_scorer_and_emitter_implement_their_protocols():
     assert isinstance(lookup("scorers", "rollout")().build(ENV, key=KEY), Scorer)
     assert isinstance(lookup("emitters", "iso-line")().build(ENV, 16), Emitter)
 
 
 def test_unknown_names_list_the_known_ones():
-    with pytest.raises(RegistryError, match="known: last-position, occupancy, random, snapshots"):
+    with pytest.raises(
+        RegistryError, match="known: foot-contact, last-position, occupancy, random, snapshots"
+    ):
         lookup("descriptors", "nope")
     with pytest.raises(RegistryError, match="unknown component group"):
         components("widgets")
