@@ -42,11 +42,18 @@ class AbstractBraxTask(eqx.Module, BraxEnv):
     (replaces Brax's reward after each step). ``contact_links`` lists the links
     whose floor contacts are recorded as the ``"feet"`` extra (1 where the link
     touches anything at that step, else 0), taken from the simulator's contacts.
+    ``observation_size`` is read once, from the shapes of a traced reset.
     """
 
     inner: eqx.AbstractVar[PipelineEnv]
     episode_length: eqx.AbstractVar[int]
     contact_links: eqx.AbstractVar[tuple[int, ...]]
+    _observation_size: int = eqx.field(static=True, init=False)
+
+    def __post_init__(self) -> None:
+        # A closure, not the bound method: this module cannot be hashed before the field is set.
+        reset = jax.eval_shape(lambda key: self.reset(key), jax.random.key(0))
+        self._observation_size = reset.obs.shape[0]
 
     def observation_prefix(self, position: Float[Array, " 2"]) -> Float[Array, " prefix"]:
         """Prepended to Brax's observation; nothing by default."""
@@ -84,8 +91,8 @@ class AbstractBraxTask(eqx.Module, BraxEnv):
 
     @property
     def observation_size(self) -> int:
-        """Brax's observation size plus the prefix (from the shapes of a traced reset)."""
-        return jax.eval_shape(self.reset, jax.random.key(0)).obs.shape[0]
+        """Brax's observation size plus the prefix."""
+        return self._observation_size
 
     @property
     def action_size(self) -> int:
