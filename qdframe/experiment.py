@@ -87,8 +87,13 @@ class Experiment(BaseModel):
         """Load and validate a YAML or JSON file."""
         return cls.model_validate(yaml.safe_load(Path(path).read_text()))
 
-    def build(self) -> Assembly:
-        """Build every component and the initial state (the first population scored)."""
+    def build(self, env: Env | None = None) -> Assembly:
+        """Build every component and the initial state (the first population scored).
+
+        ``env``, if given, is this experiment's env already built: runs that
+        differ only in seed share it, and so share their compiled programs (a
+        Brax task is a static part of every program and compares by identity).
+        """
         keys = dict(
             zip(
                 ("start", "descriptor", "archive", "population", "run"),
@@ -96,7 +101,7 @@ class Experiment(BaseModel):
                 strict=True,
             )
         )
-        env = self.env.build()
+        env = self.env.build() if env is None else env
         make_policy = self.policy.build(env)
         descriptor = _build("descriptor", lambda: self.descriptor.build(env, key=keys["descriptor"]))
         population = eqx.filter_vmap(make_policy)(jax.random.split(keys["population"], self.batch_size))

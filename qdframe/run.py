@@ -27,6 +27,7 @@ from .checkpoint import checkpoints, load_latest, save_checkpoint
 from .devices import shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
 from .plots import plot_archive, plot_arena, plot_progress
+from .types import Genotypes, Key, Rollout
 
 if TYPE_CHECKING:
     from .experiment import Experiment
@@ -114,9 +115,9 @@ def seeds_that_fit(experiment: Experiment, *, memory_share: float = 0.5) -> int:
     An estimate: a seed's state (archive, emitter and descriptor state) and its
     rollout, each counted three times (input, output, temporaries).
     """
-    state = jax.eval_shape(lambda: experiment.build().state)
-    state_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state))
     env = experiment.env.build()
+    state = jax.eval_shape(lambda: experiment.build(env).state)
+    state_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state))
     rollout_bytes = (
         4 * experiment.batch_size * env.episode_length * (2 * env.observation_size + env.action_size + 8)
     )
@@ -173,12 +174,12 @@ def run_together(
     first = experiments[0]
     for experiment in experiments:
         _claim_output(experiment, resume=resume, overwrite=overwrite)
-    assemblies = [experiment.build() for experiment in experiments]
-    env = assemblies[0].env
+    env = first.env.build()
+    assemblies = [experiment.build(env) for experiment in experiments]
     states = [assembly.state for assembly in assemblies]
     history: list[dict[str, np.ndarray]] = [{} for _ in experiments]
     if resume:
-        states, history = _resume(experiments, states, history)
+        states, history = _resume(experiments, states)
     done = int(states[0].generation)
     if len(assemblies) == 1:
         algorithm, state = assemblies[0].algorithm, states[0]
@@ -272,13 +273,14 @@ def _claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> N
 
 
 def _resume(
-    experiments: list[Experiment], states: list[QDState], history: list[dict[str, np.ndarray]]
+    experiments: list[Experiment], states: list[QDState]
 ) -> tuple[list[QDState], list[dict[str, np.ndarray]]]:
     """States and metrics from the newest checkpoint that every run has (fresh ones if none)."""
+    fresh: list[dict[str, np.ndarray]] = [{} for _ in experiments]
     latest = [load_latest(e.output_dir, s, METRIC_COLUMNS) for e, s in zip(experiments, states, strict=True)]
     if any(found is None for found in latest):
         warnings.warn("no readable checkpoint for every run: starting from generation 0", stacklevel=3)
-        return states, history
+        return states, fresh
     generation = min(int(found[0].generation) for found in latest)
     if any(int(found[0].generation) != generation for found in latest):
         latest = [
@@ -287,7 +289,7 @@ def _resume(
         ]
         if any(found is None or int(found[0].generation) != generation for found in latest):
             warnings.warn("the runs have no checkpoint in common: starting from generation 0", stacklevel=3)
-            return states, history
+            return states, fresh
     return [found[0] for found in latest], [found[1] for found in latest]
 
 
@@ -344,18 +346,23 @@ def _write_results(
 def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list[np.ndarray], int]:
     """Replay every elite once and return its valid ``(x, y)`` path and the best elite's index.
 
-    Elites are scored ``batch_size`` at a time (padded), so one compile serves all.
+    Elites are scored ``batch_size`` at a time (padded), so one compile serves
+    all of them, and every seed of a multi-seed run.
     """
     index = np.flatnonzero(np.asarray(archive.filled))
     fitness = np.asarray(archive.fitness)[index]
-    replay = eqx.filter_jit(lambda genotypes, key: scorer(genotypes, key=key)[1])
     paths: list[np.ndarray] = []
     for begin in range(0, index.size, batch_size):
         chunk = index[begin : begin + batch_size]
         padded = jnp.asarray(np.pad(chunk, (0, batch_size - chunk.size), mode="edge"))
         genotypes = jax.tree.map(lambda leaf, rows=padded: leaf[rows], archive.genotypes)
-        rollout = replay(genotypes, jax.random.key(0))
+        rollout = _replay(scorer, genotypes, jax.random.key(0))
         positions = np.asarray(rollout.extras["position"])[:: rollout.repeats]
         mask = np.asarray(rollout.mask)[:: rollout.repeats]
         paths.extend(positions[i][mask[i]] for i in range(chunk.size))
     return paths, int(np.argmax(fitness))
+
+
+@eqx.filter_jit
+def _replay(scorer: Scorer, genotypes: Genotypes, key: Key) -> Rollout:
+    return scorer(genotypes, key=key)[1]
