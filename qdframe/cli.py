@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from importlib import resources
 from pathlib import Path
@@ -16,6 +17,9 @@ from .run import OutputDirectoryError
 
 PRESETS = resources.files("qdframe") / "presets"
 """Where the preset YAML files ship inside the package."""
+
+COMPILE_CACHE = Path(os.environ.get("QDFRAME_COMPILE_CACHE", Path.home() / ".cache" / "qdframe" / "compiled"))
+"""Where ``qdframe run`` keeps compiled programs (``QDFRAME_COMPILE_CACHE`` moves it)."""
 
 
 def preset_names() -> list[str]:
@@ -91,6 +95,8 @@ def command_run(arguments: argparse.Namespace) -> int:
     """
     from .experiment import Experiment
 
+    if arguments.compile_cache is not None:
+        use_compile_cache(arguments.compile_cache)
     several = len(arguments.config) > 1
     seeds = parse_seeds(arguments.seeds) if arguments.seeds is not None else None
     if arguments.parallel_seeds is not None and arguments.parallel_seeds < 1:
@@ -141,6 +147,20 @@ def _run(experiments: dict, arguments: argparse.Namespace, seeds: list[int] | No
     return 0
 
 
+def use_compile_cache(directory: Path) -> None:
+    """Keep XLA's compiled programs in ``directory``, JAX's persistent compilation cache.
+
+    Compiling is most of a short run's time (a Brax task's step compiles for
+    minutes on a CPU); with the cache, a rerun of the same program (a resumed
+    run, the same preset again) loads it instead. Takes effect only before the
+    process's first compile.
+    """
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(directory))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
 def command_list(arguments: argparse.Namespace) -> int:
     """``qdframe list``: every registered component by protocol, then the presets."""
     from .registry import GROUPS, components
@@ -185,6 +205,17 @@ def parser() -> argparse.ArgumentParser:
         "--overwrite", action="store_true", help="replace an output directory that holds another run"
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    cache = run.add_mutually_exclusive_group()
+    cache.add_argument(
+        "--compile-cache",
+        type=Path,
+        default=COMPILE_CACHE,
+        metavar="DIR",
+        help=f"keep compiled programs here for later runs (default: {COMPILE_CACHE})",
+    )
+    cache.add_argument(
+        "--no-compile-cache", dest="compile_cache", action="store_const", const=None, help="compile afresh"
+    )
     run.set_defaults(handler=command_run)
     listing = sub.add_parser("list", help="list registered components and presets")
     listing.set_defaults(handler=command_list)

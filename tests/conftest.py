@@ -1,9 +1,12 @@
 """Strict numerics for every test, as equinox's own suite does; two CPU devices for seed sharding."""
 
 import os
+import tempfile
 
 # Set before JAX starts (and without importing qdframe before the jaxtyping hook does).
 os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2"
+# `qdframe run` keeps compiled programs; in tests, not in the user's cache.
+os.environ["QDFRAME_COMPILE_CACHE"] = tempfile.mkdtemp(prefix="qdframe-compiled-")
 
 import jax  # noqa: E402
 import pytest

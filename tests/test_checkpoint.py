@@ -69,14 +69,20 @@ def test_a_truncated_newest_checkpoint_is_skipped_and_the_run_resumes_from_the_o
 
 @pytest.mark.slow
 def test_a_run_killed_mid_way_resumes_to_the_very_same_result(tmp_path):
+    """The later runs load the first run's compiled programs, which must change nothing."""
     config = tmp_path / "config.yaml"
     config.write_text(yaml.safe_dump(TINY | {"generations": 400, "checkpoint_every": 4, "log_every": 2}))
+    cache = tmp_path / "compiled"
 
     def command(out, *extra):
-        return [sys.executable, "-m", "qdframe", "run", str(config), "--out", str(out), "--quiet", *extra]
+        return [
+            *(sys.executable, "-m", "qdframe", "run", str(config), "--out", str(out), "--quiet"),
+            *("--compile-cache", str(cache), *extra),
+        ]
 
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     subprocess.run(command(whole), check=True, capture_output=True)
+    assert any(cache.iterdir())
     process = subprocess.Popen(command(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     while not any(int(path.stem[-9:]) >= 40 for path in checkpoints(killed)):
