@@ -10,8 +10,10 @@ layer of ``n_in x n_out`` on one input costs ``2 n_in n_out``; a backward pass
 costs twice its forward pass, or once when only input gradients are needed),
 measures the rate this machine's JAX reaches on matrix products of the same
 shapes (the fastest of 30 calls), and prints the fraction of that rate each
-phase reaches. Last, as multi-seed runs use the machine, it times one seed per
-CPU core run together (`qdframe.devices`) and prints their combined rate.
+phase reaches, and that of the policy-gradient phase's matrix products run
+alone, without its element-wise work (the phase's ceiling). Last, as
+multi-seed runs use the machine, it times one seed per CPU core run together
+(`qdframe.devices`) and prints their combined rate.
 
     python benchmarks/pga_generation.py
 """
@@ -51,6 +53,51 @@ def matmul_rate(batch: int, rows: int, inner: int, cols: int, repeats: int) -> f
     jax.block_until_ready(product(left, right))
     seconds = min(median_seconds(lambda: product(left, right), 1) for _ in range(repeats))
     return 2 * batch * rows * inner * cols / seconds
+
+
+def products_only_seconds(
+    offspring: int, n: int, policy: tuple[int, ...], critic: tuple[int, ...], steps: int, repeats: int
+) -> tuple[float, float]:
+    """Seconds and flops of the policy-gradient phase's matrix products alone.
+
+    The same products as ``steps`` policy-gradient steps of ``offspring``
+    policies on ``n`` states (policy forward; the critic after its state part,
+    forward and back to its action input; the policy's weight and input
+    gradients), chained so that none can be skipped, with no element-wise work
+    on the activations: the fastest this phase could run if every bias,
+    activation and Adam pass were free.
+    """
+    keys = iter(jax.random.split(jax.random.key(2), len(policy) + len(critic) + 1))
+    policy_shapes = list(zip(policy[:-1], policy[1:], strict=True))
+    critic_shapes = list(zip(critic[:-1], critic[1:], strict=True))
+    policy_weights = [0.1 * jax.random.normal(next(keys), (offspring, a, b)) for a, b in policy_shapes]
+    critic_weights = [0.1 * jax.random.normal(next(keys), shape) for shape in critic_shapes]
+    states = jax.random.normal(next(keys), (steps, n, policy[0]))
+
+    def step(weights, observations):
+        x = jnp.broadcast_to(observations, (offspring, *observations.shape))
+        inputs = []
+        for w in weights:
+            inputs.append(x)
+            x = jnp.einsum("bni,bio->bno", x, w)
+        for v in critic_weights:
+            x = jnp.einsum("bni,io->bno", x, v)
+        for v in reversed(critic_weights):
+            x = jnp.einsum("bno,io->bni", x, v)
+        gradients = []
+        for i in reversed(range(len(weights))):
+            gradients.insert(0, jnp.einsum("bni,bno->bio", inputs[i], x))
+            if i:
+                x = jnp.einsum("bno,bio->bni", x, weights[i])
+        return [w - 1e-6 * g for w, g in zip(weights, gradients, strict=True)], None
+
+    phase = jax.jit(lambda weights: jax.lax.scan(step, weights, states)[0])
+    seconds = median_seconds(lambda: phase(policy_weights), repeats)
+    layers = sum(a * b for a, b in policy_shapes)
+    shared = sum(a * b for a, b in critic_shapes)
+    first_input = policy[0] * policy[1]
+    flops = steps * offspring * n * 2 * (3 * layers - first_input + 2 * shared)
+    return seconds, flops
 
 
 def main() -> None:
@@ -132,6 +179,16 @@ def main() -> None:
             f"{phase:<18}{seconds[phase]:10.3f}{flops[phase] / 1e9:10.2f}{achieved / 1e9:10.1f}"
             f"{100 * achieved / rate:15.0f}%"
         )
+
+    alone, alone_flops = products_only_seconds(
+        pg_offspring, n, policy, (act, *td3.critic_hidden, 1), td3.pg_training_steps, arguments.repeats
+    )
+    achieved = alone_flops / alone
+    share = alone / seconds["policy gradient"]
+    print(
+        f"{'  products alone':<18}{alone:10.3f}{alone_flops / 1e9:10.2f}{achieved / 1e9:10.1f}"
+        f"{100 * achieved / rate:15.0f}%   ({100 * share:.0f}% of the phase's time)"
+    )
 
     # How PGA runs are used (several seeds): one seed per core, as `qdframe run --seeds` does.
     seeds = len(jax.devices())
