@@ -9,6 +9,7 @@ preset, the number that tells how long a run here takes.
 
     python benchmarks/physics_steps.py
     python benchmarks/physics_steps.py --backend mjx --generation
+    python benchmarks/physics_steps.py --backend spring --tasks walker2d
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--generation", action="store_true", help="also time one paper-scale generation")
+    parser.add_argument("--tasks", nargs="+", default=None, help="only these tasks (default: all)")
     arguments = parser.parse_args()
     pipeline = {} if arguments.backend is None else {"backend": arguments.backend}
     tasks = {
@@ -58,7 +60,11 @@ def main() -> None:
     }
     print(f"batch {arguments.batch}, {arguments.steps} steps per call, on {jax.devices()[0].device_kind}")
     print(f"{'task':<18}{'pipeline':<12}{'steps/s':>10}{'no walls':>12}{'walls cost':>12}")
-    for name, (config, open_config) in tasks.items():
+    chosen = arguments.tasks or list(tasks)
+    if unknown := sorted(set(chosen) - set(tasks)):
+        parser.error(f"unknown tasks {', '.join(unknown)}; known: {', '.join(tasks)}")
+    for name in chosen:
+        config, open_config = tasks[name]
         env = config.build()
         rate = steps_per_second(env, arguments.batch, arguments.steps, arguments.repeats)
         line = f"{name:<18}{env.backend:<12}{rate:10.0f}"
@@ -67,7 +73,7 @@ def main() -> None:
             line += f"{free:12.0f}{free / rate:11.2f}x"
         print(line, flush=True)
     if arguments.generation:
-        for preset in ("walker2d-occupancy", "ant-trap-occupancy", "ant-maze-occupancy"):
+        for preset in (f"{name}-occupancy" for name in chosen if name != "ant-maze-nojump"):
             raw = load_raw(preset) | {"output_dir": None}
             if arguments.backend is not None:
                 raw["env"] = raw["env"] | pipeline
