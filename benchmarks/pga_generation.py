@@ -70,8 +70,11 @@ def products_only_seconds(
     keys = iter(jax.random.split(jax.random.key(2), len(policy) + len(critic) + 1))
     policy_shapes = list(zip(policy[:-1], policy[1:], strict=True))
     critic_shapes = list(zip(critic[:-1], critic[1:], strict=True))
-    policy_weights = [0.1 * jax.random.normal(next(keys), (offspring, a, b)) for a, b in policy_shapes]
-    critic_weights = [0.1 * jax.random.normal(next(keys), shape) for shape in critic_shapes]
+    # Weights are (out, in), as equinox stores them: the layout decides which kernels XLA
+    # picks (a weight gradient of 2 outputs ran 6.6x faster as "bno,bni->boi" than as
+    # "bni,bno->bio" here), so the products must be the ones autodiff emits.
+    policy_weights = [0.1 * jax.random.normal(next(keys), (offspring, b, a)) for a, b in policy_shapes]
+    critic_weights = [0.1 * jax.random.normal(next(keys), (b, a)) for a, b in critic_shapes]
     states = jax.random.normal(next(keys), (steps, n, policy[0]))
 
     def step(weights, observations):
@@ -79,16 +82,16 @@ def products_only_seconds(
         inputs = []
         for w in weights:
             inputs.append(x)
-            x = jnp.einsum("bni,bio->bno", x, w)
+            x = jnp.einsum("bni,boi->bno", x, w)
         for v in critic_weights:
-            x = jnp.einsum("bni,io->bno", x, v)
+            x = jnp.einsum("bni,oi->bno", x, v)
         for v in reversed(critic_weights):
-            x = jnp.einsum("bno,io->bni", x, v)
+            x = jnp.einsum("bno,oi->bni", x, v)
         gradients = []
         for i in reversed(range(len(weights))):
-            gradients.insert(0, jnp.einsum("bni,bno->bio", inputs[i], x))
+            gradients.insert(0, jnp.einsum("bno,bni->boi", x, inputs[i]))
             if i:
-                x = jnp.einsum("bno,bio->bni", x, weights[i])
+                x = jnp.einsum("bno,boi->bni", x, weights[i])
         return [w - 1e-6 * g for w, g in zip(weights, gradients, strict=True)], None
 
     phase = jax.jit(lambda weights: jax.lax.scan(step, weights, states)[0])

@@ -1,4 +1,4 @@
-# A CPU-sized smoke run of Ant-Maze: short episodes, small networks, few generations (about a minute).
+# A CPU-sized smoke run of Ant-Maze: short episodes, small networks, few generations; its time is mostly compiling, which a rerun with the compile cache skips.
 env: {name: ant-maze, episode_length: 50}
 policy: {name: mlp, hidden: [32, 32]}
 descriptor: {name: last-position}
