@@ -85,8 +85,10 @@ def run_seeds(
 
     Each seed writes to ``output_dir/seed<k>``. ``parallel`` defaults to as many
     seeds as `seeds_that_fit` in memory, rounded down to a multiple of the
-    device count so that every batch splits evenly over the devices.
+    device count so that every batch splits evenly over the devices. All
+    batches share one built env.
     """
+    env = experiment.env.build()
     copies = [
         experiment.model_copy(
             update={
@@ -99,23 +101,24 @@ def run_seeds(
         for seed in seeds
     ]
     if parallel is None:
-        parallel = min(seeds_that_fit(experiment), len(seeds))
+        parallel = min(seeds_that_fit(experiment, env), len(seeds))
         devices = len(jax.local_devices())
         parallel = max(1, parallel - parallel % devices) if parallel >= devices else parallel
     results: list[RunResult] = []
     for begin in range(0, len(copies), parallel):
         group = copies[begin : begin + parallel]
-        results += run_together(group, progress=progress, resume=resume, overwrite=overwrite)
+        results += run_together(group, env=env, progress=progress, resume=resume, overwrite=overwrite)
     return results
 
 
-def seeds_that_fit(experiment: Experiment, *, memory_share: float = 0.5) -> int:
+def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_share: float = 0.5) -> int:
     """How many seeds of ``experiment`` fit together in ``memory_share`` of the free memory.
 
     An estimate: a seed's state (archive, emitter and descriptor state) and its
-    rollout, each counted three times (input, output, temporaries).
+    rollout, each counted three times (input, output, temporaries). ``env`` is
+    the experiment's built env, built here if not given.
     """
-    env = experiment.env.build()
+    env = experiment.env.build() if env is None else env
     state = jax.eval_shape(lambda: experiment.build(env).state)
     state_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state))
     rollout_bytes = (
@@ -159,7 +162,12 @@ class OutputDirectoryError(ValueError):
 
 
 def run_together(
-    experiments: list[Experiment], *, progress: bool = True, resume: bool = False, overwrite: bool = False
+    experiments: list[Experiment],
+    *,
+    env: Env | None = None,
+    progress: bool = True,
+    resume: bool = False,
+    overwrite: bool = False,
 ) -> list[RunResult]:
     """Run experiments that differ only in seed and output directory side by side.
 
@@ -169,12 +177,13 @@ def run_together(
     appended and flushed, and every ``checkpoint_every`` generations each run
     writes a checkpoint. ``resume`` continues from the newest checkpoint all
     runs have; ``overwrite`` replaces an output directory holding another run.
+    ``env`` is the experiments' built env, built here if not given.
     """
     start = time.perf_counter()
     first = experiments[0]
     for experiment in experiments:
         _claim_output(experiment, resume=resume, overwrite=overwrite)
-    env = first.env.build()
+    env = first.env.build() if env is None else env
     assemblies = [experiment.build(env) for experiment in experiments]
     states = [assembly.state for assembly in assemblies]
     history: list[dict[str, np.ndarray]] = [{} for _ in experiments]

@@ -87,3 +87,16 @@ def test_seed_batches_are_split_evenly_over_the_devices():
     assert placed["name"] == "static"
     assert {shard.data.shape for shard in placed["archive"].addressable_shards} == {(2, 5)}
     assert len(placed["archive"].sharding.device_set) == 2
+
+
+@pytest.mark.slow
+def test_seed_batches_share_one_built_env(monkeypatch):
+    from qdframe.envs.point_maze import PointMazeConfig
+
+    builds = []
+    build = PointMazeConfig.build
+    monkeypatch.setattr(PointMazeConfig, "build", lambda self: builds.append(self) or build(self))
+    tiny = SMALL | {"generations": 2, "env": {"name": "point-maze", "episode_length": 10}}
+    results = Experiment.model_validate(tiny).run_seeds([0, 1, 2], progress=False)
+    assert len(results) == 3
+    assert len(builds) == 1
