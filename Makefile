@@ -1,23 +1,27 @@
-# The README's two commands: `make run` and `make test`. Both create .venv on first use.
+# The README's two commands: `make run` and `make test`. Both create .venv on first use,
+# installing the exact versions of constraints.txt; `make lock` refreshes that file.
+SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+LOCK := constraints.txt
 PRESET ?= pointmaze-occupancy
 ARGS ?=
+LINTED := qdframe tests benchmarks plugins scripts
 
-.PHONY: run test test-all docs bench clean
+.PHONY: run test test-all docs bench check-lock lock clean
 
-$(BIN)/qdframe: pyproject.toml
+$(BIN)/qdframe: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m pip install --quiet -c $(LOCK) --upgrade pip
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e ".[dev]"
 	touch $@
 
 run: $(BIN)/qdframe
 	$(BIN)/qdframe run $(PRESET) $(ARGS)
 
 test: $(BIN)/qdframe
-	$(BIN)/ruff check qdframe tests benchmarks plugins scripts
+	$(BIN)/ruff check $(LINTED)
 	$(BIN)/python -m pytest $(ARGS)
 
 test-all: $(BIN)/qdframe
@@ -29,5 +33,22 @@ docs: $(BIN)/qdframe
 bench: $(BIN)/qdframe
 	$(BIN)/python benchmarks/generation_phases.py
 
+# The installed packages are exactly the locked ones (no more, no fewer, same versions).
+check-lock: $(BIN)/qdframe
+	diff <(grep -v '^#' $(LOCK) | sort) <($(BIN)/python -m pip freeze --all --exclude-editable | sort)
+
+# Newest releases that pyproject.toml admits, in a scratch venv; the lock is rewritten only if
+# lint and the test suite pass on them.
+lock:
+	rm -rf .venv-lock
+	$(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/python -m pip install --quiet --upgrade pip
+	.venv-lock/bin/python -m pip install --quiet -e ".[dev]"
+	.venv-lock/bin/ruff check $(LINTED)
+	.venv-lock/bin/python -m pytest
+	{ sed -n '/^#/p' $(LOCK); .venv-lock/bin/python -m pip freeze --all --exclude-editable; } > $(LOCK).new
+	mv $(LOCK).new $(LOCK)
+	rm -rf .venv-lock
+
 clean:
-	rm -rf $(VENV) site runs
+	rm -rf $(VENV) .venv-lock site runs
