@@ -1,5 +1,7 @@
 """Point-Maze dynamics: walls, goal, clipping, start distribution, Brax compatibility."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -40,11 +42,6 @@ def test_start_distribution(env):
 def test_action_is_clipped_and_scaled(env):
     state = move(env, 0.0, -0.8, 5.0, -0.3)
     np.testing.assert_allclose(state.obs, [0.1, -0.83], atol=1e-6)
-
-
-def test_clipped_actions_move_at_full_speed_like_qdax():
-    clipped = PointMaze(actions="clipped")
-    np.testing.assert_allclose(move(clipped, 0.0, -0.8, 0.5, -0.03).obs, [0.1, -0.83], atol=1e-6)
 
 
 def test_lower_wall_stops_a_crossing_from_below_and_keeps_x(env):
@@ -108,3 +105,28 @@ def _run_wrapped(env):
         state = step(state, jnp.ones((3, 2)))
     assert state.obs.shape == (3, 2)
     assert np.all(np.isfinite(np.asarray(state.obs)))
+
+
+def replay(env: PointMaze, starts, actions):
+    """Positions and done flags of ``env`` driven by recorded actions from recorded starts."""
+
+    def episode(start, actions):
+        def step(state, action):
+            state = env.step(state, action)
+            return state, (state.obs, state.done)
+
+        return jax.lax.scan(step, at(env, start[0], start[1]), actions)[1]
+
+    return jax.jit(jax.vmap(episode))(jnp.asarray(starts), jnp.asarray(actions))
+
+
+def test_replays_qdax_episodes_step_for_step(env):
+    # Recorded from QDax 0.5.0 by tests/data/record_point_maze_qdax.py: random, large and
+    # wall-grazing actions; a grazing episode passes both walls' open ends.
+    fixture = np.load(Path(__file__).parent / "data" / "point_maze_qdax.npz")
+    positions, dones = replay(env, fixture["starts"], fixture["actions"])
+    assert len(fixture["kind"]) >= 200
+    np.testing.assert_allclose(np.asarray(positions), fixture["positions"], atol=1e-6, rtol=0)
+    first_done = lambda d: np.where(d.max(axis=1) > 0, d.argmax(axis=1), -1)  # noqa: E731
+    np.testing.assert_array_equal(first_done(np.asarray(dones)), first_done(fixture["dones"]))
+    assert np.sum(fixture["dones"].max(axis=1) > 0) >= 50

@@ -7,47 +7,52 @@ QDax task the paper used.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env as BraxEnv
 from brax.envs.base import State
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
 from ..config import EnvConfig
 from ..types import Key, Layout, Rollout
 
-# Each wall: (x_min, x_max, y_low, y_high). The lower wall opens on the left,
-# the upper wall on the right.
-WALLS = ((-0.5, 1.0, -0.5, -0.49), (-1.0, 0.5, 0.2, 0.21))
+
+class Wall(NamedTuple):
+    """A horizontal wall between ``y_low`` and ``y_high`` from ``x_min`` to ``x_max``."""
+
+    x_min: float
+    x_max: float
+    y_low: float
+    y_high: float
+
+
+# Bottom-up. The lower wall opens on the left, the upper wall on the right.
+WALLS = (Wall(-0.5, 1.0, -0.5, -0.49), Wall(-1.0, 0.5, 0.2, 0.21))
 GOAL = (-0.5, 0.8)
 GOAL_SIZE = 0.1
-STEP_SCALE = 0.1
+ACTION_DIVISOR = 10.0
 
 
 class PointMaze(eqx.Module, BraxEnv):
     """The Point-Maze task: observation and action are both ``(x, y)``-sized.
 
-    A step clips the action to [-1, 1], scales it by 0.1 (``actions="clipped"``
-    instead clips it to [-0.1, 0.1], as QDax's implementation does, so that most
-    tanh outputs move at full speed), stops the move at the
-    face of any wall the segment crosses (keeping x), and clips to the arena.
-    The crossing point is clipped to the arena before it is compared with a
-    wall's span, so a wall that meets the border cannot be passed by stepping
-    past the border.
-    Reward: minus the distance to the goal; done once inside the goal square.
+    A step clips the action to [-1, 1] and divides it by 10, stops the move at
+    a wall it crosses (keeping x; `_stop_at_walls` has QDax 0.5.0's exact
+    rule), then clips the position to the arena. Reward: minus the distance to
+    the goal; done once inside the goal square. Step for step this is QDax
+    0.5.0's task (``tests/test_point_maze.py`` replays its recorded episodes).
     """
 
     episode_length: int = eqx.field(static=True, default=200)
-    actions: Literal["scaled", "clipped"] = eqx.field(static=True, default="scaled")
 
     def reset(self, rng: Key) -> State:
         """Start at x ~ U[-0.1, 0.1], y ~ U[-1, -0.7]."""
         unit = jax.random.uniform(rng, (2,), minval=-1.0, maxval=1.0)
-        position = jnp.stack([unit[0] * STEP_SCALE, -0.85 + 0.15 * unit[1]])
+        position = jnp.stack([unit[0] / ACTION_DIVISOR, -0.85 + 0.15 * unit[1]])
         zero = jnp.zeros(())
         return State(
             pipeline_state=position,
@@ -61,14 +66,7 @@ class PointMaze(eqx.Module, BraxEnv):
     def step(self, state: State, action: Float[Array, " 2"]) -> State:
         """Move, stop at walls, clip, reward and check the goal."""
         old = state.obs
-        if self.actions == "scaled":
-            move = jnp.clip(action, -1.0, 1.0) * STEP_SCALE
-        else:
-            move = jnp.clip(action, -STEP_SCALE, STEP_SCALE)
-        new = old + move
-        for wall in WALLS:
-            new = _stop_at_wall(old, new, wall)
-        new = jnp.clip(new, -1.0, 1.0)
+        new = jnp.clip(_stop_at_walls(old, old + jnp.clip(action, -1.0, 1.0) / ACTION_DIVISOR), -1.0, 1.0)
         goal = jnp.asarray(GOAL)
         reward = -jnp.linalg.norm(new - goal)
         done = jnp.all(jnp.abs(new - goal) <= GOAL_SIZE / 2)
@@ -125,35 +123,41 @@ class PointMaze(eqx.Module, BraxEnv):
         return rollout.returns
 
 
-def _stop_at_wall(
-    old: Float[Array, " 2"], new: Float[Array, " 2"], wall: tuple[float, float, float, float]
-) -> Float[Array, " 2"]:
-    """Stop a move at the face of ``wall`` it crosses, keeping its x."""
-    x_min, x_max, y_low, y_high = wall
-    dx, dy = new[0] - old[0], new[1] - old[1]
-    safe_dy = jnp.where(dy == 0.0, 1.0, dy)
+def _stop_at_walls(old: Float[Array, " 2"], new: Float[Array, " 2"]) -> Float[Array, " 2"]:
+    """Stop a move at the first wall face it crosses, keeping its x (QDax 0.5.0's rule, exactly).
 
-    def crossing_x(face: float) -> Float[Array, ""]:
-        # Clipped to the arena: a wall that meets the border also blocks moves
-        # that would cross its face just outside the arena before clipping.
-        return jnp.clip(old[0] + (face - old[1]) / safe_dy * dx, -1.0, 1.0)
-
-    def within(x: Float[Array, ""]) -> Bool[Array, ""]:
-        return (x >= x_min) & (x <= x_max)
-
-    from_below = (old[1] <= y_low) & (new[1] > y_low) & within(crossing_x(y_low))
-    from_above = (old[1] >= y_high) & (new[1] < y_high) & within(crossing_x(y_high))
-    y = jnp.where(from_below, y_low, jnp.where(from_above, y_high, new[1]))
-    return jnp.stack([new[0], y])
+    The walls are tested bottom-up, each seeing the y the previous one left.
+    A wall is hit where the move meets the line of its LOWER edge, for moves
+    from either side, at an unclipped x; only its open end is compared (its
+    other end lies on the border, where the arena's clip takes over). A move
+    from above a wall counts only if it starts below the next wall's lower
+    edge, and one from below only if it starts above the previous wall's.
+    """
+    x0, y0, x1 = old[0], old[1], new[0]
+    y = new[1]
+    for index, wall in enumerate(WALLS):
+        below = WALLS[index - 1].y_low if index > 0 else -jnp.inf
+        above = WALLS[index + 1].y_low if index + 1 < len(WALLS) else jnp.inf
+        # A move that keeps its y crosses no wall; 1 stands in to avoid dividing by zero.
+        dy = jnp.where(y == y0, 1.0, y - y0)
+        crossing = (wall.y_low - y0) / dy * (x1 - x0) + x0
+        covers = jnp.ones((), bool)
+        if wall.x_min > -1.0:
+            covers &= crossing >= wall.x_min
+        if wall.x_max < 1.0:
+            covers &= crossing <= wall.x_max
+        from_below = covers & (y0 <= wall.y_low) & (y > wall.y_low) & (y0 > below)
+        from_above = covers & (y0 >= wall.y_high) & (y < wall.y_high) & (y0 < above)
+        y = jnp.where(from_below, wall.y_low, jnp.where(from_above, wall.y_high, y))
+    return jnp.stack([x1, y])
 
 
 class PointMazeConfig(EnvConfig):
-    """Point-Maze: episode length (200 in the paper) and how actions become moves."""
+    """Point-Maze: episode length (200 in the paper)."""
 
     name: Literal["point-maze"] = "point-maze"
     episode_length: PositiveInt = 200
-    actions: Literal["scaled", "clipped"] = "scaled"
 
     def build(self) -> PointMaze:
         """The task."""
-        return PointMaze(episode_length=self.episode_length, actions=self.actions)
+        return PointMaze(episode_length=self.episode_length)
