@@ -30,7 +30,9 @@ def nearest_centroid(
     ``points x centroids x dim`` is ever built. The index is found as the
     smallest index attaining the chunk's row minimum: two plain reductions,
     which XLA runs several times faster on CPU than ``argmin``'s paired
-    (value, index) reduction.
+    (value, index) reduction. The product runs at ``HIGHEST`` precision (full
+    float32 where a GPU would default to TF32), so that CPU and GPU assign the
+    same bins; on CPU it costs nothing.
     """
     n_points, n_centroids = points.shape[0], centroids.shape[0]
     chunk_size = min(chunk_size, n_points)
@@ -40,7 +42,7 @@ def nearest_centroid(
     index = jnp.arange(n_centroids)[None, :]
 
     def nearest(chunk: Float[Array, "chunk dim"]) -> Int[Array, " chunk"]:
-        distance = squared_norms - 2.0 * (chunk @ centroids.T)
+        distance = squared_norms - 2.0 * jnp.matmul(chunk, centroids.T, precision=jax.lax.Precision.HIGHEST)
         closest = jnp.min(distance, axis=1, keepdims=True)
         return jnp.min(jnp.where(distance <= closest, index, n_centroids - 1), axis=1)
 

@@ -14,7 +14,7 @@ from typing import Literal, Protocol, runtime_checkable
 from brax.envs.base import State
 from jaxtyping import Array, Bool, Float, PyTree
 
-from .types import AddStatus, Descriptors, Fitness, Genotypes, Key, Layout, Rollout
+from .types import AddStatus, Bounds, Descriptors, Fitness, Genotypes, Key, Layout, Rollout
 
 
 @runtime_checkable
@@ -26,6 +26,8 @@ class Env(Protocol):
     score (the sum of valid rewards for most tasks, a final distance for
     Ant-Maze). ``rollout_extras`` names the ``state.info`` entries a scorer
     records after each step (``"position"`` at least, for ``last-position``).
+    ``observation_bounds`` and ``action_bounds`` say which coordinates are
+    bounded and where (the occupancy descriptor squashes only the others).
     """
 
     def reset(self, rng: Key) -> State:
@@ -62,8 +64,18 @@ class Env(Protocol):
         ...
 
     @property
-    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def position_bounds(self) -> Bounds:
         """``(low, high)`` of the ``position`` extra (the custom descriptor's box)."""
+        ...
+
+    @property
+    def observation_bounds(self) -> Bounds:
+        """``(low, high)`` of every observation coordinate, ``-inf`` / ``inf`` where unbounded."""
+        ...
+
+    @property
+    def action_bounds(self) -> Bounds:
+        """``(low, high)`` of every action coordinate, ``-inf`` / ``inf`` where unbounded."""
         ...
 
     @property

@@ -26,6 +26,9 @@ Fitness: TypeAlias = Float[Array, " batch"]
 Descriptors: TypeAlias = Float[Array, "batch descriptor"]
 Scalar: TypeAlias = Float[Array, ""]
 
+Bounds: TypeAlias = tuple[tuple[float, ...], tuple[float, ...]]
+"""``(low, high)``, one float per coordinate each; ``-inf`` / ``inf`` where a coordinate is unbounded."""
+
 
 class Rollout(eqx.Module):
     """What a scorer saw while rolling out a batch of policies for one episode.

@@ -54,3 +54,24 @@ def test_dirichlet_centroids_lie_on_the_simplex():
     assert centroids.shape == (50, 7)
     assert (centroids >= 0).all()
     np.testing.assert_allclose(centroids.sum(axis=1), 1.0, rtol=1e-5)
+
+
+def dot_precisions(jaxpr) -> list:
+    """The ``precision`` of every matrix product in ``jaxpr``, inner jaxprs (``lax.map``'s scan) included."""
+    found = []
+    for equation in jaxpr.eqns:
+        if equation.primitive.name == "dot_general":
+            found.append(equation.params["precision"])
+        for value in equation.params.values():
+            inner = getattr(value, "jaxpr", value)
+            if hasattr(inner, "eqns"):
+                found += dot_precisions(inner)
+    return found
+
+
+def test_nearest_centroid_multiplies_at_highest_precision():
+    """Full float32 products, not a GPU's TF32 default, so that every backend assigns the same bins."""
+    search = jax.make_jaxpr(lambda p, c: nearest_centroid(p, c, chunk_size=4))
+    closed = search(jnp.zeros((8, 3)), jnp.zeros((5, 3)))
+    highest = jax.lax.Precision.HIGHEST
+    assert dot_precisions(closed.jaxpr) == [(highest, highest)]

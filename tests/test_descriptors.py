@@ -1,7 +1,9 @@
 """Descriptors on hand-built rollouts, plus invariants under random rollouts (hypothesis)."""
 
 import dataclasses
+import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -9,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from pydantic import ValidationError
 
 from qdframe.descriptors.foot_contact import FootContact, FootContactConfig
 from qdframe.descriptors.last_position import LastPosition
@@ -20,12 +23,22 @@ from qdframe.envs.point_maze import PointMaze
 from helpers import make_rollout, prefix_mask
 
 KEY = jax.random.key(0)
+UNBOUNDED = ((-math.inf, -math.inf), (math.inf, math.inf))
+SQUASHES = ("all", "unbounded", "none")
 
 
 def corner_bins() -> Occupancy:
-    """Four bins in the (state) plane at the corners of [-0.5, 0.5]^2."""
+    """Four bins in the (unbounded) state plane at the corners of [-0.5, 0.5]^2."""
     bins = jnp.array([[-0.5, -0.5], [0.5, -0.5], [-0.5, 0.5], [0.5, 0.5]])
-    return Occupancy(bins=bins, parts="state")
+    return Occupancy(bins, UNBOUNDED, parts="state")
+
+
+class HalfBounded(PointMaze):
+    """Point-Maze declaring x bounded, y unbounded, actions in [-1, 1]: both branches of ``unbounded``."""
+
+    @property
+    def observation_bounds(self):
+        return (-1.0, -math.inf), (1.0, math.inf)
 
 
 def test_occupancy_counts_valid_steps_in_their_nearest_bin():
@@ -36,25 +49,99 @@ def test_occupancy_counts_valid_steps_in_their_nearest_bin():
     np.testing.assert_allclose(histogram, [[0.25, 0.5, 0.0, 0.25]])
 
 
-def test_occupancy_squashes_with_tanh_before_binning():
+def test_occupancy_squashes_unbounded_coordinates_with_tanh_before_binning():
     # atanh(0.45) ~ 0.48: squashed it sits closer to 0.5 than to -0.5; unsquashed 3.0 also does.
     observations = np.array([[[0.48, 0.48], [-3.0, 3.0]]])
     rollout = make_rollout(observations, np.zeros((1, 2, 2)), np.ones((1, 2)))
     np.testing.assert_allclose(corner_bins()(None, rollout, key=KEY), [[0.0, 0.0, 0.5, 0.5]])
 
 
+class ThreeActions(PointMaze):
+    @property
+    def action_size(self) -> int:
+        return 3
+
+    @property
+    def action_bounds(self):
+        return (-1.0, -2.0, -math.inf), (1.0, 2.0, math.inf)
+
+
 @pytest.mark.parametrize(("parts", "dim"), [("state", 2), ("action", 3), ("state-action", 5)])
-def test_occupancy_parts_choose_the_binned_dimensions(parts, dim):
+def test_occupancy_parts_choose_the_binned_dimensions_and_their_bounds(parts, dim):
     config = OccupancyConfig(bins=8, samples=500, parts=parts)
-
-    class Sizes(PointMaze):
-        @property
-        def action_size(self) -> int:
-            return 3
-
-    descriptor = config.build(Sizes(), key=KEY)
+    descriptor = config.build(ThreeActions(), key=KEY)
     assert descriptor.bins.shape == (8, dim)
     assert descriptor.space == "simplex" and descriptor.size == 8
+    low = {"state": [-1, -1], "action": [-1, -2, -np.inf], "state-action": [-1, -1, -1, -2, -np.inf]}[parts]
+    np.testing.assert_array_equal(descriptor.bounds[0], low)
+    np.testing.assert_array_equal(descriptor.bounds[1], -np.asarray(low))
+
+
+def test_occupancy_maps_bounded_coordinates_affinely_and_squashes_the_rest():
+    # Bounded [-1, 1] and [0, 4], one-sided [0, inf) (squashed), unbounded.
+    bounds = ((-1.0, 0.0, 0.0, -math.inf), (1.0, 4.0, math.inf, math.inf))
+    points = jnp.array([[0.5, 3.0, 2.0, -0.3], [-1.0, 0.0, 0.5, 5.0]])
+    expected = {
+        "unbounded": [[0.5, 0.5, np.tanh(2.0), np.tanh(-0.3)], [-1.0, -1.0, np.tanh(0.5), np.tanh(5.0)]],
+        "all": np.tanh(np.asarray(points)),
+        "none": points,
+    }
+    for squash in SQUASHES:
+        descriptor = Occupancy(jnp.zeros((3, 4)), bounds, parts="state", squash=squash)
+        np.testing.assert_allclose(descriptor.to_cube(points), expected[squash], rtol=1e-6, err_msg=squash)
+
+
+def corner_run(steps: int = 30):
+    """A Point-Maze rollout that moves at full speed (+1, -1), into the arena's corner (1, -1)."""
+    env = PointMaze()
+    action = jnp.array([1.0, -1.0])
+
+    def step(state, _):
+        return env.step(state, action), (state.obs, action)
+
+    _, (observations, actions) = jax.lax.scan(step, env.reset(KEY), length=steps)
+    return make_rollout(observations[None], actions[None], np.ones((1, steps)))
+
+
+@pytest.mark.parametrize("squash", SQUASHES)
+def test_point_maze_pairs_reach_the_outer_bins_unless_all_are_squashed(squash):
+    # An inner and an outer bin towards the corner pair (1, -1, 1, -1): tanh keeps every
+    # coordinate below tanh(1) = 0.76 < 0.8, nearer to the inner bin; the arena's and the
+    # actions' bounds, mapped as they are, reach the outer one.
+    corner = jnp.array([1.0, -1.0, 1.0, -1.0])
+    descriptor = OccupancyConfig(bins=2, samples=100, squash=squash).build(PointMaze(), key=KEY)
+    descriptor = eqx.tree_at(lambda d: d.bins, descriptor, jnp.stack([0.6 * corner, corner]))
+    rollout = corner_run()
+    assert np.asarray(rollout.observations)[0, -1].tolist() == [1.0, -1.0]  # the corner was reached
+    inner, outer = np.asarray(descriptor(None, rollout, key=KEY))[0]
+    if squash == "all":
+        assert outer == 0.0
+    else:
+        assert outer > 0.5 and inner + outer == pytest.approx(1.0)
+
+
+def test_occupancy_squash_defaults_to_the_papers_and_names_the_choices():
+    assert OccupancyConfig().squash == "unbounded"
+    with pytest.raises(ValidationError, match="squash") as error:
+        OccupancyConfig(squash="some")
+    assert all(f"'{choice}'" in str(error.value) for choice in SQUASHES)
+
+
+def test_occupancy_build_checks_the_tasks_bounds():
+    class TooFew(PointMaze):
+        @property
+        def action_bounds(self):
+            return (-1.0,), (1.0,)
+
+    class Empty(PointMaze):
+        @property
+        def observation_bounds(self):
+            return (-1.0, 0.0), (1.0, 0.0)
+
+    with pytest.raises(ValueError, match="3 and 3 bounds for 4 state-action coordinates"):
+        OccupancyConfig(bins=8, samples=100).build(TooFew(), key=KEY)
+    with pytest.raises(ValueError, match="state bounds need low < high"):
+        OccupancyConfig(bins=8, samples=100, parts="state").build(Empty(), key=KEY)
 
 
 def test_occupancy_pools_repeats_before_normalising():
@@ -68,14 +155,15 @@ def test_occupancy_pools_repeats_before_normalising():
     np.testing.assert_allclose(histogram, [[2 / 3, 0.0, 0.0, 1 / 3]], rtol=1e-6)
 
 
+@pytest.mark.parametrize("squash", SQUASHES)
 @settings(max_examples=25, deadline=None)
 @given(
     observations=arrays(np.float32, (3, 7, 2), elements=st.floats(-50, 50, width=32, allow_subnormal=False)),
     actions=arrays(np.float32, (3, 7, 2), elements=st.floats(-1, 1, width=32)),
     lengths=st.lists(st.integers(1, 7), min_size=3, max_size=3),
 )
-def test_occupancy_is_a_distribution_over_bins(observations, actions, lengths):
-    descriptor = OccupancyConfig(bins=16, samples=200).build(PointMaze(), key=KEY)
+def test_occupancy_is_a_distribution_over_bins(squash, observations, actions, lengths):
+    descriptor = OccupancyConfig(bins=16, samples=200, squash=squash).build(HalfBounded(), key=KEY)
     rollout = make_rollout(observations, actions, prefix_mask(lengths, 7))
     histogram = np.asarray(descriptor(None, rollout, key=KEY))
     assert histogram.shape == (3, 16)

@@ -1,7 +1,10 @@
 """Every registered component implements its protocol; occupancy memory stays bounded."""
 
+import math
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from qdframe import Archive, Descriptor, Emitter, Env, Scorer
@@ -37,6 +40,40 @@ def test_envs_implement_the_protocol(name):
     assert isinstance(env, Env)
     assert len(env.position_bounds[0]) == len(env.position_bounds[1]) == 2
     assert "position" in env.rollout_extras
+    declared = ((env.observation_bounds, env.observation_size), (env.action_bounds, env.action_size))
+    for (low, high), size in declared:
+        assert len(low) == len(high) == size
+        assert all(isinstance(bound, float) for bound in low + high)
+        assert all(lo < hi for lo, hi in zip(low, high, strict=True))
+    # Every task's actions are the policy's tanh output; its declared bounds are [-1, 1].
+    assert env.action_bounds == ((-1.0,) * env.action_size, (1.0,) * env.action_size)
+
+
+PHYSICS = [
+    pytest.param(name, marks=pytest.mark.brax) for name in sorted(components("envs")) if name != "point-maze"
+]
+
+
+@pytest.mark.parametrize("name", ["point-maze", *PHYSICS])
+def test_env_observations_stay_within_their_declared_bounds(name):
+    """Ten steps of uniform random actions from a reset; bounded coordinates are those that must hold."""
+    env = lookup("envs", name)().build()
+
+    def episode(key):
+        def step(state, key):
+            after = env.step(state, jax.random.uniform(key, (env.action_size,), minval=-1.0, maxval=1.0))
+            return after, after.obs
+
+        start = env.reset(key)
+        return jnp.concatenate([start.obs[None], jax.lax.scan(step, start, jax.random.split(key, 10))[1]])
+
+    observations = np.asarray(jax.jit(jax.vmap(episode))(jax.random.split(KEY, 4)))
+    low, high = (np.asarray(bound) for bound in env.observation_bounds)
+    assert np.all(observations >= low - 1e-6) and np.all(observations <= high + 1e-6)
+    if name.startswith("ant"):
+        # The ants' bounded coordinates are exactly the torso's orientation, a unit quaternion once stepped.
+        bounded = np.isfinite(low) & np.isfinite(high)
+        np.testing.assert_allclose(np.linalg.norm(observations[:, 1:, bounded], axis=-1), 1.0, rtol=1e-5)
 
 
 def test_scorer_and_emitter_implement_their_protocols():
@@ -56,7 +93,9 @@ def test_unknown_names_list_the_known_ones():
 def test_occupancy_memory_is_bounded_on_ant_maze_sized_rollouts():
     """3000 steps x 128 rollouts x (101 + 8) dims x 501 bins, compiled but never run."""
     batch, time, obs, action, bins = 128, 3000, 101, 8, 501
-    descriptor = Occupancy(bins=jnp.zeros((bins, obs + action)), chunk_size=1024)
+    # Unbounded observations and bounded actions: both branches of the default squash.
+    bounds = ((-math.inf,) * obs + (-1.0,) * action, (math.inf,) * obs + (1.0,) * action)
+    descriptor = Occupancy(jnp.zeros((bins, obs + action)), bounds, chunk_size=1024)
     rollout = jax.eval_shape(  # shapes only: nothing of this size is allocated
         lambda: Rollout(
             observations=jnp.zeros((batch, time, obs)),

@@ -1,9 +1,13 @@
 """The occupancy-measure descriptor: how often a policy visits each region of (s, a).
 
-Every valid state-action pair of a rollout is squashed into [-1, 1]^D with
-``tanh`` and binned into the nearest of M fixed centroids (a CVT of the cube);
-the counts, normalised over the valid steps, estimate the policy's occupancy
-measure, a point on the probability simplex of M coordinates (section 3.2).
+Every valid state-action pair of a rollout is mapped into [-1, 1]^D and binned
+into the nearest of M fixed centroids (a CVT of the cube); the counts,
+normalised over the valid steps, estimate the policy's occupancy measure, a
+point on the probability simplex of M coordinates (section 3.2). As in the
+paper (section 4.1), ``tanh`` casts only the coordinates the task declares
+unbounded; a bounded one is mapped affinely from its ``[low, high]``, so that
+positions in an arena and ``tanh`` actions reach the cube's faces instead of
+being packed into [-0.76, 0.76].
 """
 
 from __future__ import annotations
@@ -13,16 +17,18 @@ from typing import ClassVar, Literal
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, Float, Int
 from pydantic import Field, PositiveInt, model_validator
 
 from ..config import DescriptorConfig
 from ..cvt import kmeans_centroids, nearest_centroid
 from ..protocols import Env
-from ..types import Descriptors, Key, Rollout
+from ..types import Bounds, Descriptors, Key, Rollout
 from ._fixed import AbstractFixedDescriptor
 
 Parts = Literal["state-action", "state", "action"]
+Squash = Literal["all", "unbounded", "none"]
+"""Where ``tanh`` applies: every coordinate, the unbounded ones (the others mapped affinely), none."""
 
 
 class Occupancy(AbstractFixedDescriptor):
@@ -30,30 +36,61 @@ class Occupancy(AbstractFixedDescriptor):
 
     With ``repeats = K`` the K rollouts of a policy are pooled before
     normalising, so the histogram estimates the occupancy measure from all of
-    them (the aggregation the paper proposes for noisy tasks).
+    them (the aggregation the paper proposes for noisy tasks). ``bounds`` are
+    the task's ``(low, high)`` of the binned coordinates (``-inf`` / ``inf``
+    where unbounded); ``squash`` says how they reach the bins' cube (`to_cube`).
     """
 
     bins: Float[Array, "bins dim"]
+    bounds: tuple[Float[Array, " dim"], Float[Array, " dim"]]
     parts: Parts = eqx.field(static=True)
+    squash: Squash = eqx.field(static=True)
     chunk_size: int = eqx.field(static=True)
     lower: Float[Array, " descriptor"]
     upper: Float[Array, " descriptor"]
     space: ClassVar[Literal["simplex"]] = "simplex"
 
-    def __init__(self, bins: Float[Array, "bins dim"], parts: Parts = "state-action", chunk_size: int = 1024):
-        self.bins, self.parts, self.chunk_size = bins, parts, chunk_size
+    def __init__(
+        self,
+        bins: Float[Array, "bins dim"],
+        bounds: Bounds,
+        parts: Parts = "state-action",
+        squash: Squash = "unbounded",
+        chunk_size: int = 1024,
+    ):
+        self.bins, self.parts, self.squash, self.chunk_size = bins, parts, squash, chunk_size
+        self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
         self.lower = jnp.zeros(bins.shape[0])
         self.upper = jnp.ones(bins.shape[0])
 
+    def to_cube(self, points: Float[Array, "points dim"]) -> Float[Array, "points dim"]:
+        """Points in the bins' cube [-1, 1]^dim: ``tanh`` where ``squash`` says, else affine or raw.
+
+        Under ``unbounded``, a coordinate with both bounds finite goes affinely
+        from ``[low, high]`` to [-1, 1] (the identity for [-1, 1]); the others,
+        one-sided ones included, go through ``tanh``.
+        """
+        if self.squash == "none":
+            return points
+        if self.squash == "all":
+            return jnp.tanh(points)
+        low, high = self.bounds
+        bounded = jnp.isfinite(low) & jnp.isfinite(high)
+        centre = jnp.where(bounded, (low + high) / 2, 0.0)
+        half_width = jnp.where(bounded, (high - low) / 2, 1.0)
+        return jnp.where(bounded[None, :], (points - centre[None, :]) / half_width[None, :], jnp.tanh(points))
+
+    def bin_indices(self, rollout: Rollout) -> Int[Array, "batch time"]:
+        """The bin of every step's pair, valid or not."""
+        points = _select(rollout, self.parts)
+        batch, time, dim = points.shape
+        flat = self.to_cube(points.reshape(batch * time, dim))
+        return nearest_centroid(flat, self.bins, chunk_size=self.chunk_size).reshape(batch, time)
+
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         """Occupancy histograms, one row per policy, each summing to 1."""
-        points = jnp.tanh(_select(rollout, self.parts))
-        batch, time, dim = points.shape
-        bin_index = nearest_centroid(
-            points.reshape(batch * time, dim), self.bins, chunk_size=self.chunk_size
-        ).reshape(batch, time)
         counts = jax.vmap(lambda index, weight: jnp.zeros(self.size).at[index].add(weight))(
-            bin_index, rollout.mask.astype(points.dtype)
+            self.bin_indices(rollout), rollout.mask.astype(self.bins.dtype)
         )
         pooled = jnp.sum(counts.reshape(-1, rollout.repeats, self.size), axis=1)
         return pooled / jnp.sum(pooled, axis=1, keepdims=True)
@@ -67,12 +104,37 @@ def _select(rollout: Rollout, parts: Parts) -> Float[Array, "batch time dim"]:
     return jnp.concatenate([rollout.observations, rollout.actions], axis=-1)
 
 
+def _bounds(env: Env, parts: Parts) -> Bounds:
+    """The task's bounds of the binned coordinates, checked against its sizes."""
+    (observation_low, observation_high), (action_low, action_high) = env.observation_bounds, env.action_bounds
+    low, high, size = {
+        "state-action": (
+            observation_low + action_low,
+            observation_high + action_high,
+            env.observation_size + env.action_size,
+        ),
+        "state": (observation_low, observation_high, env.observation_size),
+        "action": (action_low, action_high, env.action_size),
+    }[parts]
+    if not len(low) == len(high) == size:
+        raise ValueError(
+            f"the task declares {len(low)} and {len(high)} bounds for {size} {parts} coordinates"
+        )
+    if not all(lo < hi for lo, hi in zip(low, high, strict=True)):
+        raise ValueError(f"the task's {parts} bounds need low < high everywhere, got {low} and {high}")
+    return low, high
+
+
 class OccupancyConfig(DescriptorConfig):
     """Occupancy measure over ``bins`` CVT bins of the squashed (state, action) cube."""
 
     name: Literal["occupancy"] = "occupancy"
     bins: PositiveInt = 501
     parts: Parts = "state-action"
+    squash: Squash = Field(
+        default="unbounded",
+        description="tanh on all coordinates, on the unbounded ones only (the paper's), or none",
+    )
     samples: PositiveInt = Field(default=50_000, description="uniform samples for the bins' k-means")
     chunk_size: PositiveInt = Field(default=1024, description="points per nearest-bin matrix product")
 
@@ -83,11 +145,8 @@ class OccupancyConfig(DescriptorConfig):
         return self
 
     def build(self, env: Env, *, key: Key) -> Occupancy:
-        """Bins from k-means over uniform samples of the squashed cube of the chosen parts."""
-        dim = {
-            "state-action": env.observation_size + env.action_size,
-            "state": env.observation_size,
-            "action": env.action_size,
-        }[self.parts]
+        """Bins from k-means over uniform samples of the cube [-1, 1]^D of the chosen parts."""
+        bounds = _bounds(env, self.parts)
+        dim = len(bounds[0])
         bins = kmeans_centroids(self.bins, -jnp.ones(dim), jnp.ones(dim), key=key, samples=self.samples)
-        return Occupancy(bins=bins, parts=self.parts, chunk_size=self.chunk_size)
+        return Occupancy(bins, bounds, parts=self.parts, squash=self.squash, chunk_size=self.chunk_size)

@@ -10,6 +10,7 @@ segment of length L - 2r.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ElementTree
 from typing import Literal, NamedTuple
 
@@ -20,11 +21,14 @@ from brax.io import mjcf
 from etils import epath
 from jaxtyping import Array, Float
 
+from ..types import Bounds
 from ._brax_task import AbstractBraxTask, Backend
 
 WALL_RADIUS = 0.5
 WALL_HEIGHTS = (0.5, 1.5)
 """Heights of the wall axes: one row, or two rows for the tasks that forbid jumping."""
+RESET_NOISE = 0.1
+"""Brax's default: its ant reset adds uniform noise of this scale to every position, quaternion included."""
 COLLIDING_GEOMS = (
     "torso_geom",
     "left_ankle_geom",
@@ -89,7 +93,7 @@ def walled_ant(
     builds its own model; those tuned options and actuators are carried over to
     the walled model, whose walls change nothing else.
     """
-    ant = Ant(backend=backend, healthy_z_range=healthy_z_range)
+    ant = Ant(backend=backend, healthy_z_range=healthy_z_range, reset_noise_scale=RESET_NOISE)
     walled = mjcf.loads(ant_xml(walls, rows))
     ant.sys = walled.replace(opt=ant.sys.opt, actuator=ant.sys.actuator)
     return ant
@@ -109,3 +113,22 @@ class AbstractAntArena(AbstractBraxTask):
     def observation_prefix(self, position: Float[Array, " 2"]) -> Float[Array, " 2"]:
         """``((x, y) - centre) / scale``."""
         return (position - jnp.asarray(self.position_centre)) / jnp.asarray(self.position_scale)
+
+    @property
+    def observation_bounds(self) -> Bounds:
+        """Unbounded but for the torso's orientation quaternion, in [-1.1, 1.1]^4.
+
+        The prefix is a normalised position, not a clipped one: Ant-Trap's arena
+        is open and the ant starts on its edge (normalised x = -1), and Ant-Maze's
+        single row of walls can be hopped over, so no box holds it. Brax's ant
+        observation follows: the torso's height (held by the done rule only while
+        an episode runs), its quaternion (a unit one after the first step, but
+        the reset adds ``RESET_NOISE`` to it), eight joint angles (soft limits)
+        and 14 unclipped velocities.
+        """
+        before, after = 3, self.observation_size - 7  # prefix and height; joints and velocities
+        quaternion = 1.0 + RESET_NOISE
+        return (
+            (-math.inf,) * before + (-quaternion,) * 4 + (-math.inf,) * after,
+            (math.inf,) * before + (quaternion,) * 4 + (math.inf,) * after,
+        )

@@ -15,12 +15,13 @@ from typing import Literal, TypeAlias
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from brax import contact as brax_contact
 from brax.envs.base import Env as BraxEnv
 from brax.envs.base import PipelineEnv, State
 from jaxtyping import Array, Float
 
-from ..types import Key, Rollout
+from ..types import Bounds, Key, Rollout
 
 
 @contextlib.contextmanager
@@ -98,6 +99,12 @@ class AbstractBraxTask(eqx.Module, BraxEnv):
     def action_size(self) -> int:
         """Brax's action size."""
         return self.inner.action_size
+
+    @property
+    def action_bounds(self) -> Bounds:
+        """Each actuator's control range, to which every Brax pipeline clips the action ([-1, 1] here)."""
+        low, high = np.asarray(self.inner.sys.actuator.ctrl_range).T
+        return tuple(map(float, low)), tuple(map(float, high))
 
     @property
     def backend(self) -> str:

@@ -17,7 +17,7 @@ from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
 from ..config import EnvConfig
-from ..types import Layout, Rollout
+from ..types import Bounds, Layout, Rollout
 from ._ant_arena import AbstractAntArena, Wall, walled_ant
 from ._brax_task import Backend
 
@@ -67,7 +67,7 @@ class AntMaze(AbstractAntArena):
         return -55.05
 
     @property
-    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def position_bounds(self) -> Bounds:
         """The maze, [-5, 40]^2."""
         return (-5.0, -5.0), (40.0, 40.0)
 

@@ -14,7 +14,7 @@ from brax.envs.base import PipelineEnv
 from pydantic import PositiveInt
 
 from ..config import EnvConfig
-from ..types import Layout
+from ..types import Bounds, Layout
 from ._ant_arena import AbstractAntArena, Wall, walled_ant
 from ._brax_task import Backend
 
@@ -47,7 +47,7 @@ class AntTrap(AbstractAntArena):
         return -3103.80
 
     @property
-    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def position_bounds(self) -> Bounds:
         """x in [0, 30], y in [-8, 8]."""
         return (0.0, -8.0), (30.0, 8.0)
 

@@ -18,7 +18,7 @@ from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
 from ..config import EnvConfig
-from ..types import Key, Layout, Rollout
+from ..types import Bounds, Key, Layout, Rollout
 
 
 class Wall(NamedTuple):
@@ -104,8 +104,21 @@ class PointMaze(eqx.Module, BraxEnv):
         return -444.81
 
     @property
-    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def position_bounds(self) -> Bounds:
         """The arena, [-1, 1]^2."""
+        return (-1.0, -1.0), (1.0, 1.0)
+
+    @property
+    def observation_bounds(self) -> Bounds:
+        """The arena, [-1, 1]^2: the observation is the position, clipped to it."""
+        return self.position_bounds
+
+    @property
+    def action_bounds(self) -> Bounds:
+        """[-1, 1]^2, the policy's ``tanh`` output.
+
+        A step clips the action to it.
+        """
         return (-1.0, -1.0), (1.0, 1.0)
 
     @property

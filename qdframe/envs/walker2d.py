@@ -7,6 +7,7 @@ and the torso's position.
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import equinox as eqx
@@ -15,6 +16,7 @@ from brax.envs.walker2d import Walker2d
 from pydantic import PositiveInt
 
 from ..config import EnvConfig
+from ..types import Bounds
 from ._brax_task import AbstractBraxTask, Backend
 
 FEET = ("foot", "foot_left")
@@ -42,9 +44,24 @@ class Walker2D(AbstractBraxTask):
         return -48.15
 
     @property
-    def position_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def position_bounds(self) -> Bounds:
         """x in [-5, 35] (an episode lasts 8 s), y in [-1, 1]."""
         return (-5.0, -1.0), (35.0, 1.0)
+
+    @property
+    def observation_bounds(self) -> Bounds:
+        """Every coordinate unbounded, so the paper's occupancy squashes all of them with ``tanh``.
+
+        Brax observes the torso's height and angle and the six joint angles
+        (joint limits are soft; height and angle are held only by the done
+        rule), then the nine velocities. Current Brax clips those velocities to
+        [-10, 10], but the paper's engine (``brax.v1``) did not, so the paper
+        treated them as unbounded; the clip is a safety rail that the walker
+        rarely reaches, and mapping [-10, 10] affinely onto the bins' cube would
+        crowd the usual velocities into a few of them
+        (``benchmarks/occupancy_bins.py`` measures it).
+        """
+        return (-math.inf,) * self.observation_size, (math.inf,) * self.observation_size
 
     @property
     def layout(self) -> None:
