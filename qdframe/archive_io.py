@@ -58,7 +58,11 @@ def load_tree(path: str | Path, like: T, extra: tuple[str, ...] = ()) -> tuple[T
         names = _names(like)
         missing = sorted(set(names) - set(data.files))
         if missing:
-            raise ArchiveFileError(f"{path}: no arrays for {', '.join(missing[:5])}")
+            raise ArchiveFileError(
+                f"{path}: no arrays for {', '.join(missing[:5])}"
+                f"{f' and {len(missing) - 5} more' if len(missing) > 5 else ''}: the file holds another "
+                "layout of this state (written by another version of qdframe or another configuration)"
+            )
         leaves, treedef = jax.tree.flatten(like)
         loaded = []
         for name, leaf in zip(names, leaves, strict=True):

@@ -41,17 +41,17 @@ class MAPElites(eqx.Module):
     def init(self, archive: Archive, genotypes: Genotypes, *, key: Key) -> QDState:
         """Score and insert an initial population into an empty ``archive``.
 
-        The emitter is initialised on the filled archive and then told about the
-        initial population like about any generation's offspring.
+        The emitter is initialised on the filled archive with the initial
+        population, its fitness and rollout (no ``tell`` follows).
         """
-        keys = jax.random.split(key, 6)
-        descriptor_key, emitter_key, score_key, describe_key, tell_key, key = keys
+        # Six keys, as when a ``tell`` followed ``init``: the fifth is unused, so
+        # that the loop's key, and runs whose emitter learns nothing, stay as they were.
+        descriptor_key, emitter_key, score_key, describe_key, _, key = jax.random.split(key, 6)
         descriptor_state = self.descriptor.init(key=descriptor_key)
         fitness, rollout = self.scorer(genotypes, key=score_key)
         descriptors = self.descriptor(descriptor_state, rollout, key=describe_key)
         archive, _ = archive.add(genotypes, descriptors, fitness)
-        emitter_state = self.emitter.init(archive, key=emitter_key)
-        emitter_state = self.emitter.tell(emitter_state, archive, genotypes, fitness, rollout, key=tell_key)
+        emitter_state = self.emitter.init(archive, genotypes, fitness, rollout, key=emitter_key)
         return QDState(
             archive=archive,
             emitter_state=emitter_state,

@@ -193,8 +193,20 @@ class Emitter(Protocol):
         """Offspring per ``ask``."""
         ...
 
-    def init(self, archive: Archive, *, key: Key) -> PyTree:
-        """The emitter's state once the initial population is in ``archive`` (``tell`` follows with it)."""
+    def init(
+        self,
+        archive: Archive,
+        genotypes: Genotypes,
+        fitness: Fitness,
+        rollout: Rollout,
+        *,
+        key: Key,
+    ) -> PyTree:
+        """The emitter's state, given the initial population, its fitness and `Rollout`.
+
+        ``archive`` already holds the initial population. No ``tell`` follows for
+        it: an emitter that learns from rollouts takes them in here.
+        """
         ...
 
     def ask(self, state: PyTree, archive: Archive, *, key: Key) -> Genotypes:

@@ -16,10 +16,12 @@ from .types import Key, Rollout
 
 
 class Transitions(eqx.Module):
-    """A batch of ``(s, a, r, s', terminal)``; ``terminal`` stops bootstrapping.
+    """A batch of ``(s, a, r, s', terminal, truncated)``; ``terminal`` stops bootstrapping.
 
-    A step that ends by the time limit is not terminal: its value is bootstrapped
-    from ``s'`` like any other step's.
+    A step that ends by the time limit is not terminal but ``truncated`` (1): a
+    valid step at a rollout's last time index on which ``done`` did not fire.
+    Its ``s'`` is the true next observation, so a learner may bootstrap from it
+    or leave the step out (QDax's TD3 does the latter).
     """
 
     observations: Float[Array, "n obs"]
@@ -27,6 +29,7 @@ class Transitions(eqx.Module):
     rewards: Float[Array, " n"]
     next_observations: Float[Array, "n obs"]
     terminals: Float[Array, " n"]
+    truncations: Float[Array, " n"]
 
     @classmethod
     def from_rollout(
@@ -34,6 +37,7 @@ class Transitions(eqx.Module):
     ) -> tuple[Transitions, Bool[Array, " n"]]:
         """Every step of ``rollout``, flattened, and which of them are valid."""
         batch, time, obs = rollout.observations.shape
+        last = (jnp.arange(time) == time - 1)[None, :]
 
         def flat(x: Array) -> Array:
             return x.reshape((batch * time, *x.shape[2:]))
@@ -44,6 +48,7 @@ class Transitions(eqx.Module):
             rewards=flat(rollout.rewards) * reward_scale,
             next_observations=flat(rollout.next_observations()),
             terminals=flat(rollout.dones).astype(rollout.rewards.dtype),
+            truncations=flat(rollout.mask & ~rollout.dones & last).astype(rollout.rewards.dtype),
         )
         return transitions, flat(rollout.mask)
 
@@ -67,6 +72,7 @@ class ReplayBuffer(eqx.Module):
             rewards=jnp.zeros((capacity,)),
             next_observations=jnp.zeros((capacity, observation_size)),
             terminals=jnp.zeros((capacity,)),
+            truncations=jnp.zeros((capacity,)),
         )
         self.position = jnp.zeros((), jnp.int32)
         self.size = jnp.zeros((), jnp.int32)

@@ -7,12 +7,16 @@ import subprocess
 import sys
 import time
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import yaml
 
-from qdframe import Experiment
-from qdframe.checkpoint import checkpoints
+from qdframe import Experiment, QDState
+from qdframe.archives import CVTArchive
+from qdframe.checkpoint import checkpoints, load_latest, save_checkpoint
+from qdframe.replay import ReplayBuffer
 from qdframe.run import OutputDirectoryError
 
 TINY = {
@@ -50,6 +54,24 @@ def assert_same_run(one, other):
 def test_checkpoint_every_must_fall_on_chunk_ends():
     with pytest.raises(ValueError, match="(?s)checkpoint_every.*multiple of log_every"):
         Experiment.model_validate(TINY | {"checkpoint_every": 3})
+
+
+def test_a_checkpoint_of_an_older_state_layout_is_skipped_with_a_clear_warning(tmp_path):
+    # Replay buffers gained ``truncations``: a checkpoint written before has no such array.
+    state = QDState(
+        archive=CVTArchive(jnp.eye(2), {"w": jnp.zeros(3)}),
+        emitter_state=ReplayBuffer(4, 2, 1),
+        descriptor_state=None,
+        key=jax.random.key(0),
+        generation=jnp.asarray(2, jnp.int32),
+    )
+    path = save_checkpoint(tmp_path, state, {"generation": np.arange(1, 3)}, keep=1)
+    with np.load(path) as data:
+        old = {name: data[name] for name in data.files if not name.endswith("/truncations")}
+    np.savez(path, **old)
+    match = "skipping unreadable checkpoint.*no arrays for emitter_state/data/truncations.*another layout"
+    with pytest.warns(UserWarning, match=match):
+        assert load_latest(tmp_path, state, ("generation",)) is None
 
 
 @pytest.mark.slow

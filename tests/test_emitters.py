@@ -1,11 +1,16 @@
-"""The iso-line emitter: offspring lie where the variation operator says."""
+"""Emitters take the protocol's arguments; iso-line offspring lie where its variation operator says."""
+
+import inspect
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
+from qdframe import Emitter
 from qdframe.archives import CVTArchive
 from qdframe.emitters.iso_line import IsoLine
+from qdframe.registry import components, lookup
 
 
 def archive_with(parents: np.ndarray) -> CVTArchive:
@@ -36,3 +41,12 @@ def test_iso_term_has_the_requested_spread():
     emitter = IsoLine(batch_size=8, iso_sigma=0.3, line_sigma=0.0)
     offspring = np.asarray(emitter.ask(None, archive_with(parents), key=jax.random.key(2))["w"])
     assert abs(offspring.std() - 0.3) < 0.01 and abs(offspring.mean()) < 0.01
+
+
+@pytest.mark.parametrize("name", sorted(components("emitters")))
+def test_every_emitter_takes_the_protocols_arguments(name):
+    """``init`` receives the initial population, its fitness and rollout, like ``tell`` its offspring."""
+    emitter = lookup("emitters", name)().build(lookup("envs", "point-maze")().build(), 4)
+    for method in ("init", "ask", "tell"):
+        expected = list(inspect.signature(getattr(Emitter, method)).parameters)[1:]
+        assert list(inspect.signature(getattr(emitter, method)).parameters) == expected, method

@@ -18,6 +18,7 @@ def numbered(values, valid=None):
         rewards=v,
         next_observations=v[:, None] * jnp.ones((1, 2)),
         terminals=jnp.zeros_like(v),
+        truncations=jnp.zeros_like(v),
     )
     return transitions, jnp.ones(len(values), dtype=bool) if valid is None else jnp.asarray(valid)
 
@@ -55,3 +56,13 @@ def test_transitions_from_a_rollout_pair_steps_with_their_successors():
     transitions, valid = Transitions.from_rollout(rollout, reward_scale=2.0)
     np.testing.assert_array_equal(transitions.next_observations[0], observations[0, 1])
     np.testing.assert_array_equal(valid, [True, True, False])
+
+
+def test_only_a_valid_last_step_that_is_not_done_is_truncated():
+    # Rollout 0 runs the full length; 1 ends by ``done`` at the last step; 2 ends by ``done`` earlier.
+    mask = [[True, True, True], [True, True, True], [True, True, False]]
+    dones = [[False, False, False], [False, False, True], [False, True, False]]
+    rollout = make_rollout(np.zeros((3, 3, 2)), np.zeros((3, 3, 1)), mask, dones=dones)
+    transitions, _ = Transitions.from_rollout(rollout)
+    np.testing.assert_array_equal(transitions.truncations.reshape(3, 3), [[0, 0, 1], [0, 0, 0], [0, 0, 0]])
+    np.testing.assert_array_equal(transitions.terminals.reshape(3, 3), np.asarray(dones, dtype=np.float32))

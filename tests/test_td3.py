@@ -1,17 +1,28 @@
-"""The TD3 emitter against small cases with known answers, and a PGA-MAP-Elites run."""
+"""The TD3 emitter against QDax 0.5.0's updates, small cases with known answers, a PGA-MAP-Elites run."""
 
+import dataclasses
+from pathlib import Path
+
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 
 from qdframe import Experiment
 from qdframe.archives import CVTArchive
 from qdframe.emitters.mixture import split_batch
-from qdframe.emitters.td3 import TD3, soft_update
+from qdframe.emitters.pga_me import PGAMEConfig
+from qdframe.emitters.td3 import TD3, TD3Config, TD3State, TwinCritic, soft_update, value_loss
+from qdframe.envs.point_maze import PointMaze
 from qdframe.policies.mlp import MLPPolicy
+from qdframe.replay import ReplayBuffer, Transitions
 
 from helpers import make_rollout
+
+QDAX = np.load(Path(__file__).parent / "data" / "td3_qdax.npz")
+"""Recorded by ``tests/data/record_td3_qdax.py`` with QDax 0.5.0's PGA-ME emitter (see there)."""
 
 
 def tiny_td3(**options) -> TD3:
@@ -49,12 +60,16 @@ def random_rollout(key, *, rewards, terminal):
     )
 
 
-def tell(emitter, state, archive, rollout):
-    """Compiled ``tell`` with the archive's policies standing in for the batch's genotypes."""
+def trained(emitter, archive, rollout):
+    """The state after a compiled ``init`` that stores ``rollout`` and trains on it.
+
+    The archive's policies stand in for the initial population.
+    """
     fitness = jnp.zeros(rollout.observations.shape[0])
+    emitter = dataclasses.replace(emitter, train_on_init=True)
     return jax.jit(
-        lambda s: emitter.tell(s, archive, archive.genotypes, fitness, rollout, key=jax.random.key(3))
-    )(state)
+        lambda: emitter.init(archive, archive.genotypes, fitness, rollout, key=jax.random.key(3))
+    )()
 
 
 @pytest.fixture(scope="module")
@@ -70,13 +85,12 @@ def test_soft_update_moves_targets_by_tau():
 def test_the_critic_learns_the_discounted_value_of_a_constant_reward(archive):
     # r = 1 at every step, never terminal, discount 0.5: Q(s, a) = 1 / (1 - 0.5) = 2 for any policy.
     emitter = tiny_td3(discount=0.5)
-    state = emitter.init(archive, key=jax.random.key(0))
     rollout = random_rollout(jax.random.key(2), rewards=lambda a: jnp.ones(a.shape[:2]), terminal=False)
-    state = tell(emitter, state, archive, rollout)
+    state = trained(emitter, archive, rollout)
     probe = jax.random.uniform(jax.random.key(4), (64, 2), minval=-1, maxval=1)
-    first, second = state.critic.values(probe, probe)
-    np.testing.assert_allclose(first, 2.0, atol=0.15)
-    np.testing.assert_allclose(second, 2.0, atol=0.15)
+    for values in state.critic.values(probe, probe):
+        assert float(jnp.mean(jnp.abs(values - 2.0))) < 0.05
+        np.testing.assert_allclose(values, 2.0, atol=0.2)
 
 
 def test_policy_gradient_offspring_climb_the_critic(archive):
@@ -86,9 +100,8 @@ def test_policy_gradient_offspring_climb_the_critic(archive):
         return -jnp.sum((actions - 0.5) ** 2, axis=-1)
 
     emitter = tiny_td3()
-    state = emitter.init(archive, key=jax.random.key(0))
     rollout = random_rollout(jax.random.key(2), rewards=reward, terminal=True)
-    state = tell(emitter, state, archive, rollout)
+    state = trained(emitter, archive, rollout)
     offspring = jax.jit(lambda s: emitter.ask(s, archive, key=jax.random.key(5)))(state)
     probe = jax.random.uniform(jax.random.key(6), (128, 2), minval=-1, maxval=1)
 
@@ -104,6 +117,12 @@ def test_the_batch_is_split_by_proportion_exactly():
     assert split_batch(128, (0.5, 0.5)) == (64, 64)
     assert split_batch(10, (1.0, 2.0)) == (3, 7)
     assert sum(split_batch(127, (0.3, 0.3, 0.4))) == 127
+
+
+def test_pga_me_gives_the_ga_the_floor_of_its_share_as_qdax_does():
+    for batch, pg in ((128, 64), (5, 3), (7, 4)):
+        mixture = PGAMEConfig().build(PointMaze(), batch)
+        assert [emitter.batch_size for emitter in mixture.emitters] == [pg, batch - pg]
 
 
 @pytest.mark.slow
@@ -134,3 +153,270 @@ def test_a_pga_map_elites_run_improves_within_a_few_generations():
     # The buffer holds the valid steps of all 7 scored batches (initial population included).
     size = int(result.state.emitter_state[0].buffer.size)
     assert 6 * 16 < size <= 7 * 16 * 50
+
+
+# --- Differential tests against QDax 0.5.0 (tests/data/td3_qdax.npz) ---------------------------
+
+
+def qdax_emitter(**options) -> TD3:
+    """qdframe's defaults at the fixture's sizes: 2 policy-gradient offspring and the greedy actor."""
+    emitter = TD3(batch_size=3, observation_size=3, action_size=2, critic_hidden=(8, 8), transitions_batch=16)
+    for name in ("critic_learning_rate", "greedy_learning_rate", "policy_learning_rate", "noise_clip"):
+        assert getattr(emitter, name) == pytest.approx(float(QDAX[name]))
+    for name in ("policy_noise", "discount", "reward_scale", "soft_tau", "policy_delay"):
+        assert getattr(emitter, name) == pytest.approx(float(QDAX[name]))
+    return dataclasses.replace(emitter, **options)
+
+
+def dense(prefix: str) -> tuple[jax.Array, jax.Array]:
+    """A flax ``Dense``'s kernel as an equinox weight (``out, in``, batch axes kept) and its bias."""
+    return jnp.asarray(np.swapaxes(QDAX[prefix + "/kernel"], -1, -2)), jnp.asarray(QDAX[prefix + "/bias"])
+
+
+def policy_from(prefix: str) -> MLPPolicy:
+    """QDax's policy MLP (``Dense_0`` relu, ``Dense_1`` tanh) as an `MLPPolicy`, batched if stored so."""
+    layers = [dense(f"{prefix}/Dense_{i}") for i in range(2)]
+    template = MLPPolicy(3, 2, (8,), key=jax.random.key(0))
+    return eqx.tree_at(
+        lambda p: [leaf for layer in p.layers for leaf in (layer.weight, layer.bias)],
+        template,
+        [leaf for layer in layers for leaf in layer],
+    )
+
+
+def critic_from(prefix: str) -> TwinCritic:
+    """QDax's ``QModule`` (``MLP_0``, ``MLP_1``) as a `TwinCritic`, each first kernel split by input."""
+    leaves = []
+    for c in range(2):
+        weight, bias = dense(f"{prefix}/MLP_{c}/Dense_0")
+        leaves += [weight[:, :3], bias, weight[:, 3:]]
+        for i in (1, 2):
+            leaves += list(dense(f"{prefix}/MLP_{c}/Dense_{i}"))
+    template = TwinCritic(3, 2, (8, 8), key=jax.random.key(0))
+    return eqx.tree_at(lambda t: critic_leaves(t), template, leaves)
+
+
+def critic_leaves(critic: TwinCritic) -> list[jax.Array]:
+    return [
+        leaf
+        for q in (critic.first, critic.second)
+        for leaf in (q.state_layer.weight, q.state_layer.bias, q.action_layer.weight)
+        + tuple(x for layer in q.layers for x in (layer.weight, layer.bias))
+    ]
+
+
+def batch_from(prefix: str) -> Transitions:
+    """A QDax minibatch; its ``dones`` is 1 on truncated steps too, qdframe's ``terminals`` is not."""
+    dones, truncations = QDAX[prefix + "/dones"], QDAX[prefix + "/truncations"]
+    return Transitions(
+        observations=jnp.asarray(QDAX[prefix + "/obs"]),
+        actions=jnp.asarray(QDAX[prefix + "/actions"]),
+        rewards=jnp.asarray(QDAX[prefix + "/rewards"]),
+        next_observations=jnp.asarray(QDAX[prefix + "/next_obs"]),
+        terminals=jnp.asarray(dones * (1.0 - truncations)),
+        truncations=jnp.asarray(truncations),
+    )
+
+
+def qdax_state(emitter: TD3, critic: str = "critic", target_critic: str = "target_critic") -> TD3State:
+    """The fixture's networks with fresh Adam moments, as before QDax's first steps."""
+    online, actor = critic_from(critic), policy_from("actor")
+    return TD3State(
+        critic=online,
+        target_critic=critic_from(target_critic),
+        actor=actor,
+        target_actor=policy_from("target_actor"),
+        critic_optimizer=optax.adam(emitter.critic_learning_rate).init(online),
+        actor_optimizer=optax.adam(emitter.greedy_learning_rate).init(actor),
+        buffer=ReplayBuffer(16, 3, 2),
+        steps=jnp.zeros((), jnp.int32),
+    )
+
+
+def assert_tree_close(ours, expected, atol=1e-5):
+    for one, other in zip(jax.tree.leaves(ours), jax.tree.leaves(expected), strict=True):
+        np.testing.assert_allclose(one, other, atol=atol, rtol=0)
+
+
+def test_the_critic_loss_and_its_gradient_match_qdax():
+    emitter = qdax_emitter()
+    state = qdax_state(emitter)
+    batch, noise = batch_from("critic_batch/0"), jnp.asarray(QDAX["critic_noise/0"])
+    loss, gradient = jax.value_and_grad(emitter.critic_loss)(state.critic, state, batch, noise)
+    np.testing.assert_allclose(loss, QDAX["critic_loss"], atol=1e-5, rtol=0)
+    assert_tree_close(critic_leaves(gradient), critic_leaves(critic_from("critic_gradient")))
+    # The batch holds truncated steps: bootstrapping them instead of masking changes the loss.
+    bootstrapped = qdax_emitter(truncation="bootstrap").critic_loss(state.critic, state, batch, noise)
+    assert abs(float(bootstrapped) - float(QDAX["critic_loss"])) > 1e-3
+
+
+def test_two_critic_steps_and_their_target_updates_match_qdax():
+    emitter = qdax_emitter()
+    state = qdax_state(emitter)
+    for step in range(2):
+        state = emitter.critic_step(
+            state, batch_from(f"critic_batch/{step}"), jnp.asarray(QDAX[f"critic_noise/{step}"])
+        )
+        assert_tree_close(critic_leaves(state.critic), critic_leaves(critic_from(f"critic_after/{step}")))
+        assert_tree_close(
+            critic_leaves(state.target_critic), critic_leaves(critic_from(f"target_critic_after/{step}"))
+        )
+    assert_tree_close(state.target_actor, policy_from("target_actor"))  # untouched by critic steps
+
+
+def test_the_greedy_actor_step_after_the_critic_steps_matches_qdax():
+    emitter = qdax_emitter()
+    state = qdax_state(emitter, critic="critic_after/1", target_critic="target_critic_after/1")
+    batch = batch_from("actor_batch")
+    loss, gradient = jax.value_and_grad(value_loss)(state.actor, state.critic.first, batch.observations)
+    np.testing.assert_allclose(loss, QDAX["actor_loss"], atol=1e-5, rtol=0)
+    assert_tree_close(gradient, policy_from("actor_gradient"))
+    after = emitter.actor_step(state, batch)
+    assert_tree_close(after.actor, policy_from("actor_after"))
+    assert_tree_close(after.target_actor, policy_from("target_actor_after"))
+    assert_tree_close(critic_leaves(after.target_critic), critic_leaves(state.target_critic), atol=0)
+
+
+def test_the_policy_gradient_variation_matches_qdax():
+    emitter = qdax_emitter()
+    critic, parents = critic_from("critic_after/1"), policy_from("parents")
+    observations = jnp.stack([jnp.asarray(QDAX[f"pg_batch/{step}/obs"]) for step in range(2)])
+    loss, gradient = jax.vmap(jax.value_and_grad(value_loss), in_axes=(0, None, None))(
+        parents, critic.first, observations[0]
+    )
+    np.testing.assert_allclose(loss, QDAX["pg_loss"], atol=1e-5, rtol=0)
+    assert_tree_close(gradient, policy_from("pg_gradient"))
+    for steps in (1, 2):
+        offspring = emitter.improve(critic, parents, observations[:steps])
+        assert_tree_close(offspring, policy_from(f"pg_after/{steps - 1}"))
+
+
+# --- The options that keep qdframe's earlier behaviour -------------------------------------------
+
+
+def small_batch(key, truncated: bool) -> Transitions:
+    keys = jax.random.split(key, 4)
+    return Transitions(
+        observations=jax.random.uniform(keys[0], (16, 3), minval=-1, maxval=1),
+        actions=jax.random.uniform(keys[1], (16, 2), minval=-1, maxval=1),
+        rewards=jax.random.normal(keys[2], (16,)),
+        next_observations=jax.random.uniform(keys[3], (16, 3), minval=-1, maxval=1),
+        terminals=jnp.zeros(16),
+        truncations=jnp.full(16, float(truncated)),
+    )
+
+
+def test_target_critic_moves_on_every_critic_step_or_only_with_the_actor():
+    batch, noise = small_batch(jax.random.key(0), truncated=False), jnp.zeros((16, 2))
+    every = qdax_emitter()
+    delayed = qdax_emitter(target_update="delayed")
+    state = qdax_state(every)
+    before = critic_leaves(state.target_critic)
+
+    def moved(after):
+        return any(
+            not np.array_equal(a, b) for a, b in zip(critic_leaves(after.target_critic), before, strict=True)
+        )
+
+    assert moved(every.critic_step(state, batch, noise))
+    assert not moved(every.actor_step(state, batch))
+    assert not moved(delayed.critic_step(state, batch, noise))
+    # Delayed, the target critic moves with the actor, towards the critic as it is then.
+    after = delayed.actor_step(delayed.critic_step(state, batch, noise), batch)
+    critic = delayed.critic_step(state, batch, noise).critic
+    assert_tree_close(
+        critic_leaves(after.target_critic), critic_leaves(soft_update(state.target_critic, critic, 0.005))
+    )
+
+
+def test_masked_truncated_steps_carry_no_loss_and_bootstrapped_ones_do():
+    emitter = qdax_emitter()
+    state = qdax_state(emitter)
+    batch, noise = small_batch(jax.random.key(1), truncated=True), jnp.zeros((16, 2))
+    assert float(emitter.critic_loss(state.critic, state, batch, noise)) == 0.0
+    assert float(qdax_emitter(truncation="bootstrap").critic_loss(state.critic, state, batch, noise)) > 0.0
+
+
+def test_the_greedy_actor_draws_its_own_batch_unless_shared(archive):
+    # Same keys: the critic steps see the same batches (up to the first actor step,
+    # after which the target actors differ), and only the actor's data differs.
+    rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
+
+    def run(steps, **options):
+        return trained(
+            tiny_td3(critic_training_steps=steps, greedy_learning_rate=1e-2, **options), archive, rollout
+        )
+
+    assert_tree_close(
+        critic_leaves(run(2).critic), critic_leaves(run(2, greedy_batch="shared").critic), atol=0
+    )
+    separate, shared = run(4).actor, run(4, greedy_batch="shared").actor
+    assert np.max(np.abs(separate.layers[0].weight - shared.layers[0].weight)) > 1e-4
+
+
+def test_init_stores_the_initial_population_and_trains_only_if_asked(archive):
+    rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
+    genotypes, fitness = archive.genotypes, jnp.zeros(16)
+    emitter = tiny_td3(critic_training_steps=3)
+    stored = emitter.init(archive, genotypes, fitness, rollout, key=jax.random.key(0))
+    assert int(stored.buffer.size) == 16 * 32 and int(stored.steps) == 0
+    assert_tree_close(critic_leaves(stored.critic), critic_leaves(stored.target_critic), atol=0)
+    again = dataclasses.replace(emitter, train_on_init=True)
+    assert int(again.init(archive, genotypes, fitness, rollout, key=jax.random.key(0)).steps) == 3
+
+
+def test_the_greedy_actor_starts_as_the_first_genotype_or_a_sampled_elite(archive):
+    rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
+    outsiders = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), key=k))(jax.random.split(jax.random.key(9), 16))
+    first = tiny_td3().init(archive, outsiders, jnp.zeros(16), rollout, key=jax.random.key(0)).actor
+    assert_tree_close(first, jax.tree.map(lambda leaf: leaf[0], outsiders), atol=0)
+    sampled = (
+        tiny_td3(greedy_start="sampled-elite")
+        .init(archive, outsiders, jnp.zeros(16), rollout, key=jax.random.key(0))
+        .actor
+    )
+    weight = np.asarray(sampled.layers[0].weight)
+    assert any(np.array_equal(weight, elite) for elite in np.asarray(archive.genotypes.layers[0].weight))
+
+
+def test_critic_initialisation_is_lecun_uniform_or_equinox():
+    def biases(critic):
+        return [layer.bias for q in (critic.first, critic.second) for layer in (q.state_layer, *q.layers)]
+
+    lecun = TwinCritic(3, 2, (8, 8), key=jax.random.key(0))
+    assert all(not np.any(bias) for bias in biases(lecun))
+    # The split first layer is drawn as one layer over the 5 inputs of (s, a).
+    first = jnp.concatenate([lecun.first.state_layer.weight, lecun.first.action_layer.weight], axis=1)
+    assert float(jnp.max(jnp.abs(first))) <= np.sqrt(3 / 5) and float(jnp.max(jnp.abs(first))) > 1 / np.sqrt(
+        3
+    )
+    equinox = TwinCritic(3, 2, (8, 8), init="equinox", key=jax.random.key(0))
+    assert all(np.any(bias) for bias in biases(equinox))
+
+
+def test_policy_gradient_minibatches_come_from_the_ask_key():
+    """QDax 0.5.0 draws ``emit_pg``'s minibatches from the emitter state's key and never advances it,
+    so the next critic training starts from the very same key (a key reuse qdframe does not copy):
+    here one elite, one state, two ask keys must give two different offspring."""
+    archive = archive_of_policies(1)
+    rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
+    emitter = tiny_td3(batch_size=2, transitions_batch=8, pg_training_steps=3, critic_training_steps=4)
+    state = trained(emitter, archive, rollout)
+    one, two = (emitter.ask(state, archive, key=jax.random.key(k)) for k in (0, 1))
+    assert not np.allclose(one.layers[0].weight[0], two.layers[0].weight[0])
+
+
+def test_every_option_is_configurable_and_checked():
+    config = TD3Config.model_validate(
+        {
+            "target_update": "delayed",
+            "greedy_batch": "shared",
+            "train_on_init": True,
+            "greedy_start": "sampled-elite",
+            "truncation": "bootstrap",
+            "critic_init": "equinox",
+        }
+    )
+    assert config.target_update == "delayed" and config.critic_init == "equinox"
+    with pytest.raises(ValueError, match="every-critic-step"):
+        TD3Config.model_validate({"target_update": "sometimes"})

@@ -25,7 +25,15 @@ class IsoLine(eqx.Module):
     iso_sigma: float = eqx.field(static=True, default=0.005)
     line_sigma: float = eqx.field(static=True, default=0.05)
 
-    def init(self, archive: Archive, *, key: Key) -> None:
+    def init(
+        self,
+        archive: Archive,
+        genotypes: Genotypes,
+        fitness: Fitness,
+        rollout: Rollout,
+        *,
+        key: Key,
+    ) -> None:
         """Stateless: ``None``."""
         return None
 

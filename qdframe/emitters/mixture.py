@@ -26,10 +26,21 @@ class Mixture(eqx.Module):
         """The members' batch sizes added up."""
         return sum(emitter.batch_size for emitter in self.emitters)
 
-    def init(self, archive: Archive, *, key: Key) -> tuple:
-        """Each member's initial state."""
+    def init(
+        self,
+        archive: Archive,
+        genotypes: Genotypes,
+        fitness: Fitness,
+        rollout: Rollout,
+        *,
+        key: Key,
+    ) -> tuple:
+        """Each member's initial state; every member sees the whole initial population."""
         keys = jax.random.split(key, len(self.emitters))
-        return tuple(emitter.init(archive, key=k) for emitter, k in zip(self.emitters, keys, strict=True))
+        return tuple(
+            emitter.init(archive, genotypes, fitness, rollout, key=k)
+            for emitter, k in zip(self.emitters, keys, strict=True)
+        )
 
     def ask(self, state: tuple, archive: Archive, *, key: Key) -> Genotypes:
         """Each member's offspring, concatenated along the batch axis."""

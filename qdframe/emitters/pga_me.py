@@ -9,7 +9,7 @@ from pydantic import Field
 from ..config import EmitterConfig
 from ..protocols import Env
 from .iso_line import IsoLineConfig
-from .mixture import Mixture, split_batch
+from .mixture import Mixture
 from .td3 import TD3Config
 
 
@@ -26,6 +26,7 @@ class PGAMEConfig(EmitterConfig):
     iso_line: IsoLineConfig = Field(default_factory=IsoLineConfig)
 
     def build(self, env: Env, batch_size: int) -> Mixture:
-        """TD3 for the policy-gradient share of ``batch_size``, the GA for the rest."""
-        pg, ga = split_batch(batch_size, (self.proportion_pg, 1.0 - self.proportion_pg))
+        """The GA for ``int((1 - proportion_pg) * batch_size)`` offspring, TD3 for the rest (QDax's split)."""
+        ga = int((1.0 - self.proportion_pg) * batch_size)
+        pg = batch_size - ga
         return Mixture(emitters=(self.td3.build(env, pg), self.iso_line.build(env, ga)))

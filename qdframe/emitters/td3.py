@@ -1,10 +1,16 @@
 """The policy-gradient emitter of PGA-MAP-Elites: a TD3 critic that improves elites.
 
 ``tell`` stores every valid transition of the generation and trains twin
-critics (TD3: clipped double Q, target policy smoothing, delayed actor and
-target updates) together with a greedy actor. ``ask`` then gives each of
-``batch_size - 1`` elites ``pg_training_steps`` Adam steps up the critic's value
-of its own actions, and adds the greedy actor as the last offspring.
+critics (TD3: clipped double Q, target policy smoothing, delayed actor updates)
+together with a greedy actor. ``ask`` then gives each of ``batch_size - 1``
+elites ``pg_training_steps`` Adam steps up the critic's value of its own
+actions, and adds the greedy actor as the last offspring.
+
+The defaults do what QDax 0.5.0's PGA-ME emitter does (the stack the paper ran);
+``tests/test_td3.py`` checks one critic, greedy-actor and policy-gradient update
+against numbers recorded from QDax. qdframe's earlier choices stay available as
+options: ``target_update``, ``greedy_batch``, ``train_on_init``, ``greedy_start``,
+``truncation`` and ``critic_init`` (see ``docs/concepts.md``).
 
 In a policy-gradient step every offspring sees the same sampled states, so the
 critic's first layer is split into a state part, computed once per step for the
@@ -23,6 +29,7 @@ from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveFloat, PositiveInt
 
 from ..config import EmitterConfig
+from ..layers import Init, linear
 from ..protocols import Archive, Env
 from ..replay import ReplayBuffer, Transitions
 from ..types import Fitness, Genotypes, Key, Rollout
@@ -32,20 +39,32 @@ class QNetwork(eqx.Module):
     """``Q(s, a)``: an MLP over ``(s, a)`` whose first layer is split by input.
 
     ``features(s)`` is the state's share of the first layer; ``from_features``
-    finishes the value from it and an action.
+    finishes the value from it and an action. With ``lecun-uniform`` both parts
+    are drawn as one layer over the concatenated ``(s, a)``, as in QDax.
     """
 
     state_layer: eqx.nn.Linear
     action_layer: eqx.nn.Linear
     layers: tuple[eqx.nn.Linear, ...]
 
-    def __init__(self, observation_size: int, action_size: int, hidden: tuple[int, ...], *, key: Key):
+    def __init__(
+        self,
+        observation_size: int,
+        action_size: int,
+        hidden: tuple[int, ...],
+        *,
+        init: Init = "lecun-uniform",
+        key: Key,
+    ):
         keys = jax.random.split(key, len(hidden) + 2)
-        self.state_layer = eqx.nn.Linear(observation_size, hidden[0], key=keys[0])
-        self.action_layer = eqx.nn.Linear(action_size, hidden[0], use_bias=False, key=keys[1])
+        joint = observation_size + action_size
+        self.state_layer = linear(observation_size, hidden[0], fan_in=joint, init=init, key=keys[0])
+        self.action_layer = linear(
+            action_size, hidden[0], fan_in=joint, init=init, use_bias=False, key=keys[1]
+        )
         sizes = (*hidden, 1)
         self.layers = tuple(
-            eqx.nn.Linear(n_in, n_out, key=k)
+            linear(n_in, n_out, init=init, key=k)
             for n_in, n_out, k in zip(sizes[:-1], sizes[1:], keys[2:], strict=True)
         )
 
@@ -75,10 +94,18 @@ class TwinCritic(eqx.Module):
     first: QNetwork
     second: QNetwork
 
-    def __init__(self, observation_size: int, action_size: int, hidden: tuple[int, ...], *, key: Key):
+    def __init__(
+        self,
+        observation_size: int,
+        action_size: int,
+        hidden: tuple[int, ...],
+        *,
+        init: Init = "lecun-uniform",
+        key: Key,
+    ):
         one, two = jax.random.split(key)
-        self.first = QNetwork(observation_size, action_size, hidden, key=one)
-        self.second = QNetwork(observation_size, action_size, hidden, key=two)
+        self.first = QNetwork(observation_size, action_size, hidden, init=init, key=one)
+        self.second = QNetwork(observation_size, action_size, hidden, init=init, key=two)
 
     def values(
         self, observations: Float[Array, "n obs"], actions: Float[Array, "n action"]
@@ -88,7 +115,11 @@ class TwinCritic(eqx.Module):
 
 
 class TD3State(eqx.Module):
-    """What the emitter learns: critics, greedy actor, their targets and optimisers, the buffer."""
+    """What the emitter learns: critics, greedy actor, their targets and optimisers, the buffer.
+
+    ``steps`` counts critic steps over the whole run; the greedy actor steps on
+    every ``policy_delay``-th.
+    """
 
     critic: TwinCritic
     target_critic: TwinCritic
@@ -123,8 +154,33 @@ def soft_update(target: PyTree, online: PyTree, tau: float) -> PyTree:
     return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
 
 
+def value_loss(policy: PyTree, q: QNetwork, observations: Float[Array, "n obs"]) -> Float[Array, ""]:
+    """Minus the mean of ``q``'s value of ``policy``'s own actions: what a policy-gradient step descends."""
+    return -jnp.mean(jax.vmap(q)(observations, act(policy, observations)))
+
+
 class TD3(eqx.Module):
-    """Policy-gradient variation with a TD3 critic; ``batch_size`` includes the greedy actor."""
+    """Policy-gradient variation with a TD3 critic; ``batch_size`` includes the greedy actor.
+
+    The options after ``policy_delay`` choose between QDax 0.5.0's behaviour
+    (each default) and qdframe's earlier one:
+
+    - ``target_update``: soft-update the target critic after ``every-critic-step``,
+      or only on ``delayed`` steps with the target actor (the TD3 paper's choice).
+    - ``greedy_batch``: the greedy actor's step draws a ``separate`` minibatch, or
+      reuses the critic step's (``shared``).
+    - ``train_on_init``: whether ``init`` already trains on the initial population
+      (QDax's ``init`` only stores their transitions, so its first ``ask`` climbs an
+      untrained critic).
+    - ``greedy_start``: the greedy actor starts as the initial population's
+      ``first-genotype``, or as a ``sampled-elite`` of the initial archive.
+    - ``truncation``: the TD error of a step cut by the time limit is masked out
+      (``mask``: it still counts in the mean, as zero), or bootstrapped from the true
+      next observation (``bootstrap``). QDax masks because its auto-reset wrapper
+      replaces that observation by a reset one; qdframe's rollouts keep it.
+    - ``critic_init``: ``lecun-uniform`` weights and zero biases (flax, as QDax), or
+      ``equinox``'s default initialisation.
+    """
 
     batch_size: int = eqx.field(static=True)
     observation_size: int = eqx.field(static=True)
@@ -143,13 +199,39 @@ class TD3(eqx.Module):
     critic_training_steps: int = eqx.field(static=True, default=300)
     pg_training_steps: int = eqx.field(static=True, default=100)
     policy_delay: int = eqx.field(static=True, default=2)
+    target_update: Literal["every-critic-step", "delayed"] = eqx.field(
+        static=True, default="every-critic-step"
+    )
+    greedy_batch: Literal["separate", "shared"] = eqx.field(static=True, default="separate")
+    train_on_init: bool = eqx.field(static=True, default=False)
+    greedy_start: Literal["first-genotype", "sampled-elite"] = eqx.field(
+        static=True, default="first-genotype"
+    )
+    truncation: Literal["mask", "bootstrap"] = eqx.field(static=True, default="mask")
+    critic_init: Init = eqx.field(static=True, default="lecun-uniform")
 
-    def init(self, archive: Archive, *, key: Key) -> TD3State:
-        """Fresh critics, an empty buffer, and an elite of the initial archive as greedy actor."""
-        critic_key, actor_key = jax.random.split(key)
-        critic = TwinCritic(self.observation_size, self.action_size, self.critic_hidden, key=critic_key)
-        actor = jax.tree.map(lambda leaf: leaf[0], archive.sample(1, key=actor_key))
-        return TD3State(
+    def init(
+        self,
+        archive: Archive,
+        genotypes: Genotypes,
+        fitness: Fitness,
+        rollout: Rollout,
+        *,
+        key: Key,
+    ) -> TD3State:
+        """Fresh critics and a greedy actor; the initial population's transitions in the buffer.
+
+        With ``train_on_init``, the critics then train on them as after any generation.
+        """
+        critic_key, actor_key, train_key = jax.random.split(key, 3)
+        critic = TwinCritic(
+            self.observation_size, self.action_size, self.critic_hidden, init=self.critic_init, key=critic_key
+        )
+        if self.greedy_start == "first-genotype":
+            actor = jax.tree.map(lambda leaf: leaf[0], genotypes)
+        else:
+            actor = jax.tree.map(lambda leaf: leaf[0], archive.sample(1, key=actor_key))
+        state = TD3State(
             critic=critic,
             target_critic=jax.tree.map(jnp.copy, critic),
             actor=actor,
@@ -159,6 +241,8 @@ class TD3(eqx.Module):
             buffer=ReplayBuffer(self.replay_size, self.observation_size, self.action_size),
             steps=jnp.zeros((), jnp.int32),
         )
+        state = self._store(state, rollout)
+        return self._train(state, train_key) if self.train_on_init else state
 
     def tell(
         self,
@@ -171,75 +255,117 @@ class TD3(eqx.Module):
         key: Key,
     ) -> TD3State:
         """Store the generation's valid transitions, then train for ``critic_training_steps``."""
+        return self._train(self._store(state, rollout), key)
+
+    def _store(self, state: TD3State, rollout: Rollout) -> TD3State:
         transitions, valid = Transitions.from_rollout(rollout, reward_scale=self.reward_scale)
-        state = eqx.tree_at(lambda s: s.buffer, state, state.buffer.add(transitions, valid))
+        return eqx.tree_at(lambda s: s.buffer, state, state.buffer.add(transitions, valid))
+
+    def _train(self, state: TD3State, key: Key) -> TD3State:
         keys = jax.random.split(key, self.critic_training_steps)
         state, _ = jax.lax.scan(lambda s, k: (self._train_step(s, k), None), state, keys)
         return state
 
     def _train_step(self, state: TD3State, key: Key) -> TD3State:
-        sample_key, noise_key = jax.random.split(key)
-        batch = state.buffer.sample(self.transitions_batch, key=sample_key)
-        noise = jnp.clip(
-            self.policy_noise * jax.random.normal(noise_key, batch.actions.shape),
-            -self.noise_clip,
-            self.noise_clip,
-        )
-        next_actions = jnp.clip(act(state.target_actor, batch.next_observations) + noise, -1.0, 1.0)
+        """A critic step on a sampled batch, and on every ``policy_delay``-th a greedy actor step."""
+        batch_key, noise_key, actor_key = jax.random.split(key, 3)
+        batch = state.buffer.sample(self.transitions_batch, key=batch_key)
+        state = self.critic_step(state, batch, jax.random.normal(noise_key, batch.actions.shape))
+
+        def delayed(state: TD3State) -> TD3State:
+            if self.greedy_batch == "shared":
+                return self.actor_step(state, batch)
+            return self.actor_step(state, state.buffer.sample(self.transitions_batch, key=actor_key))
+
+        return jax.lax.cond(state.steps % self.policy_delay == 0, delayed, lambda s: s, state)
+
+    def critic_loss(
+        self,
+        critic: TwinCritic,
+        state: TD3State,
+        batch: Transitions,
+        noise: Float[Array, "n action"],
+    ) -> Float[Array, ""]:
+        """Both critics' mean squared TD errors, added; ``noise`` is the standard normal smoothing draw.
+
+        The target is ``r + discount (1 - terminal) min(Q1', Q2')(s', clip(mu'(s') + eps, -1, 1))``
+        with ``eps = clip(policy_noise * noise, -noise_clip, noise_clip)`` and the target
+        networks of ``state``. Under ``truncation="mask"`` truncated steps' errors are
+        zero but still count in the batch mean, as in QDax.
+        """
+        smoothing = jnp.clip(self.policy_noise * noise, -self.noise_clip, self.noise_clip)
+        next_actions = jnp.clip(act(state.target_actor, batch.next_observations) + smoothing, -1.0, 1.0)
         next_values = jnp.minimum(*state.target_critic.values(batch.next_observations, next_actions))
         targets = jax.lax.stop_gradient(batch.rewards + self.discount * (1.0 - batch.terminals) * next_values)
+        kept = 1.0 - batch.truncations if self.truncation == "mask" else jnp.ones_like(targets)
+        first, second = critic.values(batch.observations, batch.actions)
+        return jnp.mean(((first - targets) * kept) ** 2) + jnp.mean(((second - targets) * kept) ** 2)
 
-        def critic_loss(critic: TwinCritic) -> Float[Array, ""]:
-            first, second = critic.values(batch.observations, batch.actions)
-            return jnp.mean((first - targets) ** 2) + jnp.mean((second - targets) ** 2)
-
-        critic, critic_state = adam_step(
-            self.critic_learning_rate,
-            jax.grad(critic_loss)(state.critic),
-            state.critic_optimizer,
-            state.critic,
+    def critic_step(self, state: TD3State, batch: Transitions, noise: Float[Array, "n action"]) -> TD3State:
+        """One Adam step of the critics on ``batch`` (and, by default, the target critic's soft update)."""
+        gradients = jax.grad(self.critic_loss)(state.critic, state, batch, noise)
+        critic, moments = adam_step(
+            self.critic_learning_rate, gradients, state.critic_optimizer, state.critic
         )
-        state = eqx.tree_at(
-            lambda s: (s.critic, s.critic_optimizer, s.steps), state, (critic, critic_state, state.steps + 1)
+        target = (
+            soft_update(state.target_critic, critic, self.soft_tau)
+            if self.target_update == "every-critic-step"
+            else state.target_critic
         )
-        return jax.lax.cond(
-            state.steps % self.policy_delay == 0, self._delayed_update, lambda s, _: s, state, batch
+        return eqx.tree_at(
+            lambda s: (s.critic, s.critic_optimizer, s.target_critic, s.steps),
+            state,
+            (critic, moments, target, state.steps + 1),
         )
 
-    def _delayed_update(self, state: TD3State, batch: Transitions) -> TD3State:
-        """The greedy actor's step up ``Q1`` and the soft update of both targets."""
+    def actor_step(self, state: TD3State, batch: Transitions) -> TD3State:
+        """The greedy actor's Adam step up ``Q1`` on ``batch`` and its target's soft update.
 
-        def actor_loss(actor: PyTree) -> Float[Array, ""]:
-            return -jnp.mean(jax.vmap(state.critic.first)(batch.observations, act(actor, batch.observations)))
-
-        actor, actor_state = adam_step(
-            self.greedy_learning_rate, jax.grad(actor_loss)(state.actor), state.actor_optimizer, state.actor
+        Under ``target_update="delayed"`` the target critic is soft-updated here too.
+        """
+        gradients = jax.grad(value_loss)(state.actor, state.critic.first, batch.observations)
+        actor, moments = adam_step(self.greedy_learning_rate, gradients, state.actor_optimizer, state.actor)
+        target_critic = (
+            soft_update(state.target_critic, state.critic, self.soft_tau)
+            if self.target_update == "delayed"
+            else state.target_critic
         )
         return eqx.tree_at(
             lambda s: (s.actor, s.actor_optimizer, s.target_actor, s.target_critic),
             state,
-            (
-                actor,
-                actor_state,
-                soft_update(state.target_actor, actor, self.soft_tau),
-                soft_update(state.target_critic, state.critic, self.soft_tau),
-            ),
+            (actor, moments, soft_update(state.target_actor, actor, self.soft_tau), target_critic),
         )
 
     def ask(self, state: TD3State, archive: Archive, *, key: Key) -> Genotypes:
-        """``batch_size - 1`` elites improved along the critic, then the greedy actor."""
+        """``batch_size - 1`` elites improved along the critic, then the greedy actor.
+
+        The policy-gradient minibatches are drawn from ``key``. QDax 0.5.0 draws
+        them from its emitter state's key without advancing it, so its next critic
+        training starts from the same key: a key reuse (a bug) not copied here.
+        """
         parents_key, steps_key = jax.random.split(key)
         parents = archive.sample(self.batch_size - 1, key=parents_key)
         step_keys = jax.random.split(steps_key, self.pg_training_steps)
-        # Every offspring sees the same states in a step: sample them, and the
-        # critic's state features, once for the whole batch.
         observations = jax.vmap(lambda k: state.buffer.sample(self.transitions_batch, key=k).observations)(
             step_keys
         )
-        q = state.critic.first
+        offspring = self.improve(state.critic, parents, observations)
+        return jax.tree.map(
+            lambda many, one: jnp.concatenate([many, one[None]], axis=0), offspring, state.actor
+        )
+
+    def improve(
+        self, critic: TwinCritic, parents: Genotypes, observations: Float[Array, "steps n obs"]
+    ) -> Genotypes:
+        """Each parent after one Adam step up ``Q1`` per row of ``observations``, from fresh moments.
+
+        Every parent sees the same states in a step, so the critic's state
+        features are computed once per step for the whole batch.
+        """
+        q = critic.first
         features = jax.vmap(jax.vmap(q.features))(observations)
 
-        def improve(policy: PyTree) -> PyTree:
+        def improve_one(policy: PyTree) -> PyTree:
             def step(carry, inputs):
                 policy, moments = carry
                 states, state_features = inputs
@@ -257,10 +383,7 @@ class TD3(eqx.Module):
             )
             return policy
 
-        offspring = jax.vmap(improve)(parents)
-        return jax.tree.map(
-            lambda many, one: jnp.concatenate([many, one[None]], axis=0), offspring, state.actor
-        )
+        return jax.vmap(improve_one)(parents)
 
 
 class TD3Config(EmitterConfig):
@@ -281,6 +404,12 @@ class TD3Config(EmitterConfig):
     critic_training_steps: PositiveInt = 300
     pg_training_steps: PositiveInt = 100
     policy_delay: PositiveInt = 2
+    target_update: Literal["every-critic-step", "delayed"] = "every-critic-step"
+    greedy_batch: Literal["separate", "shared"] = "separate"
+    train_on_init: bool = False
+    greedy_start: Literal["first-genotype", "sampled-elite"] = "first-genotype"
+    truncation: Literal["mask", "bootstrap"] = "mask"
+    critic_init: Init = "lecun-uniform"
 
     def build(self, env: Env, batch_size: int) -> TD3:
         """The emitter for ``batch_size`` offspring (the greedy actor among them)."""

@@ -80,7 +80,7 @@ def main() -> None:
         return jax.tree_util.tree_map(lambda leaf: leaf[index], starts)
 
     parts = []
-    for number, (name, actions) in enumerate(kinds.items()):
+    for number, actions in enumerate(kinds.values()):
         rows = slice(number * EPISODES_PER_KIND, (number + 1) * EPISODES_PER_KIND)
         parts.append(jax.jit(jax.vmap(replay))(episodes(rows), actions))
     grazing_keys = jax.random.split(key_grazing, 2 * EPISODES_PER_KIND)
@@ -103,7 +103,8 @@ def main() -> None:
         kind=kind,
     )
     reached = dones.max(axis=1) > 0
-    print(f"wrote {out}: {len(kind)} episodes; goal reached in", {k: int(reached[kind == k].sum()) for k in sorted(set(kind.tolist()))})
+    counts = {name: int(reached[kind == name].sum()) for name in sorted(set(kind.tolist()))}
+    print(f"wrote {out}: {len(kind)} episodes; goal reached in", counts)
 
 
 if __name__ == "__main__":
