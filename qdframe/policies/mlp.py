@@ -12,6 +12,7 @@ from jaxtyping import Array, Float
 from pydantic import Field, PositiveInt
 
 from ..config import PolicyConfig
+from ..layers import Init, linear
 from ..protocols import Env
 from ..types import Key
 
@@ -21,6 +22,8 @@ ACTIVATIONS: dict[str, Callable[[Array], Array]] = {"relu": jax.nn.relu, "tanh":
 class MLPPolicy(eqx.Module):
     """Observation to action through hidden layers and a ``tanh`` output in [-1, 1].
 
+    ``init="lecun-uniform"`` (the default) draws the weights as QDax's policies
+    are drawn (LeCun-uniform, zero biases); ``equinox`` keeps equinox's default.
     A population is the same module with a leading batch axis on every array
     (build it with ``eqx.filter_vmap``); emitters and archives treat it as a
     plain pytree of weights.
@@ -36,12 +39,13 @@ class MLPPolicy(eqx.Module):
         hidden: tuple[int, ...],
         activation: Literal["relu", "tanh"] = "relu",
         *,
+        init: Init = "lecun-uniform",
         key: Key,
     ):
         sizes = (observation_size, *hidden, action_size)
         keys = jax.random.split(key, len(sizes) - 1)
         self.layers = tuple(
-            eqx.nn.Linear(n_in, n_out, key=k)
+            linear(n_in, n_out, init=init, key=k)
             for n_in, n_out, k in zip(sizes[:-1], sizes[1:], keys, strict=True)
         )
         self.activation = activation
@@ -60,11 +64,14 @@ class MLPConfig(PolicyConfig):
     name: Literal["mlp"] = "mlp"
     hidden: tuple[PositiveInt, ...] = Field(default=(64, 64))
     activation: Literal["relu", "tanh"] = "relu"
+    init: Init = Field(default="lecun-uniform", description="weights as QDax draws them, or equinox's")
 
     def build(self, env: Env) -> Callable[[Key], MLPPolicy]:
         """A factory of MLPs sized for the task."""
 
         def make(key: Key) -> MLPPolicy:
-            return MLPPolicy(env.observation_size, env.action_size, self.hidden, self.activation, key=key)
+            return MLPPolicy(
+                env.observation_size, env.action_size, self.hidden, self.activation, init=self.init, key=key
+            )
 
         return make
