@@ -20,7 +20,7 @@ def test_actions_are_tanh_outputs_of_the_right_size(key):
 
 
 def test_lecun_uniform_draws_weights_as_qdax_does_with_zero_biases(key):
-    policy = MLPPolicy(30, 8, (256, 256), key=key)
+    policy = MLPPolicy(30, 8, (256, 256), init="lecun-uniform", key=key)
     for layer in policy.layers:
         fan_in = layer.weight.shape[1]
         limit = math.sqrt(3.0 / fan_in)
@@ -30,8 +30,8 @@ def test_lecun_uniform_draws_weights_as_qdax_does_with_zero_biases(key):
         np.testing.assert_array_equal(layer.bias, 0.0)
 
 
-def test_equinox_init_keeps_equinox_default_with_biases(key):
-    policy = MLPPolicy(30, 8, (256,), init="equinox", key=key)
+def test_equinox_init_is_the_default_with_random_biases(key):
+    policy = MLPPolicy(30, 8, (256,), key=key)
     first = policy.layers[0]
     assert float(jnp.max(jnp.abs(first.weight))) <= 1.0 / math.sqrt(30)
     assert float(jnp.max(jnp.abs(first.bias))) > 0.0
@@ -44,7 +44,7 @@ def test_a_split_layer_part_is_drawn_with_the_whole_layer_fan_in(key):
 
 
 def test_config_passes_its_init_to_the_policies():
-    make = MLPConfig(init="equinox").build(PointMaze())
-    assert float(jnp.max(jnp.abs(make(jax.random.key(0)).layers[0].bias))) > 0.0
     make = MLPConfig().build(PointMaze())
+    assert float(jnp.max(jnp.abs(make(jax.random.key(0)).layers[0].bias))) > 0.0
+    make = MLPConfig(init="lecun-uniform").build(PointMaze())
     np.testing.assert_array_equal(make(jax.random.key(0)).layers[0].bias, 0.0)

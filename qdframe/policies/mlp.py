@@ -22,8 +22,11 @@ ACTIVATIONS: dict[str, Callable[[Array], Array]] = {"relu": jax.nn.relu, "tanh":
 class MLPPolicy(eqx.Module):
     """Observation to action through hidden layers and a ``tanh`` output in [-1, 1].
 
-    ``init="lecun-uniform"`` (the default) draws the weights as QDax's policies
-    are drawn (LeCun-uniform, zero biases); ``equinox`` keeps equinox's default.
+    ``init`` is ``equinox`` (equinox's default draw) or ``lecun-uniform``, the
+    draw of QDax's policies (zero biases), which the PGA presets use as the paper
+    did. Zero biases make a ReLU network positively homogeneous (``f(cx) = c f(x)``
+    before the ``tanh``), which narrows the first population's behaviours: see
+    the ``mlp`` options in the docs for what it did to Point-Maze runs.
     A population is the same module with a leading batch axis on every array
     (build it with ``eqx.filter_vmap``); emitters and archives treat it as a
     plain pytree of weights.
@@ -39,7 +42,7 @@ class MLPPolicy(eqx.Module):
         hidden: tuple[int, ...],
         activation: Literal["relu", "tanh"] = "relu",
         *,
-        init: Init = "lecun-uniform",
+        init: Init = "equinox",
         key: Key,
     ):
         sizes = (observation_size, *hidden, action_size)
@@ -64,7 +67,7 @@ class MLPConfig(PolicyConfig):
     name: Literal["mlp"] = "mlp"
     hidden: tuple[PositiveInt, ...] = Field(default=(64, 64))
     activation: Literal["relu", "tanh"] = "relu"
-    init: Init = Field(default="lecun-uniform", description="weights as QDax draws them, or equinox's")
+    init: Init = Field(default="equinox", description="equinox's default draw, or QDax's (lecun-uniform)")
 
     def build(self, env: Env) -> Callable[[Key], MLPPolicy]:
         """A factory of MLPs sized for the task."""

@@ -1,6 +1,6 @@
 # A CPU-sized smoke run of Ant-Maze: short episodes, small networks, few generations; its time is mostly compiling, which a rerun with the compile cache skips.
 env: {name: ant-maze, episode_length: 50}
-policy: {name: mlp, hidden: [32, 32]}
+policy: {name: mlp, hidden: [32, 32], init: lecun-uniform}
 descriptor: {name: last-position}
 archive: {name: cvt, centroids: 64, generator: kmeans, samples: 5000}
 emitter:

@@ -1,6 +1,6 @@
 # PGA-MAP-Elites on Ant-Trap with the custom descriptor, the torso's final (x, y) ("ME, Custom"), at the paper's scale.
 env: {name: ant-trap}
-policy: {name: mlp, hidden: [256, 256]}
+policy: {name: mlp, hidden: [256, 256], init: lecun-uniform}
 descriptor: {name: last-position}
 archive: {name: cvt, centroids: 1001, generator: kmeans, samples: 50000}
 emitter: {name: pga-me, proportion_pg: 0.5, td3: {critic_hidden: [256, 256]}, iso_line: {iso_sigma: 0.005, line_sigma: 0.05}}

@@ -1,6 +1,6 @@
 # PGA-MAP-Elites with random niching ("ME, Random" in the paper's PGA setting).
 env: {name: point-maze}
-policy: {name: mlp, hidden: [64, 64]}
+policy: {name: mlp, hidden: [64, 64], init: lecun-uniform}
 descriptor: {name: random, k: 1}
 archive: {name: grid, cells: [1001]}
 emitter: {name: pga-me, proportion_pg: 0.5, td3: {critic_hidden: [64, 64]}, iso_line: {iso_sigma: 0.005, line_sigma: 0.05}}

@@ -1,6 +1,6 @@
 # PGA-MAP-Elites on Walker 2D with the custom descriptor, the fraction of steps each foot touches the ground ("ME, Custom"), at the paper's scale.
 env: {name: walker2d}
-policy: {name: mlp, hidden: [64, 64]}
+policy: {name: mlp, hidden: [64, 64], init: lecun-uniform}
 descriptor: {name: foot-contact}
 archive: {name: cvt, centroids: 1001, generator: kmeans, samples: 50000}
 emitter: {name: pga-me, proportion_pg: 0.5, td3: {critic_hidden: [64, 64]}, iso_line: {iso_sigma: 0.005, line_sigma: 0.05}}

@@ -1,6 +1,6 @@
 # PGA-MAP-Elites on Walker 2D with the occupancy descriptor ("CVT-ME, Occupancy"), at the paper's scale.
 env: {name: walker2d}
-policy: {name: mlp, hidden: [64, 64]}
+policy: {name: mlp, hidden: [64, 64], init: lecun-uniform}
 descriptor: {name: occupancy, bins: 501, parts: state-action}
 archive: {name: cvt, centroids: 1001, generator: dirichlet}
 emitter: {name: pga-me, proportion_pg: 0.5, td3: {critic_hidden: [64, 64]}, iso_line: {iso_sigma: 0.005, line_sigma: 0.05}}

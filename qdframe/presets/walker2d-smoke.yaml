@@ -1,6 +1,6 @@
 # A CPU-sized smoke run of Walker 2D: short episodes, small networks, few generations: mostly compiling (walker2d-smoke: 111 s the first time, 35 s with its programs cached).
 env: {name: walker2d, episode_length: 50}
-policy: {name: mlp, hidden: [32, 32]}
+policy: {name: mlp, hidden: [32, 32], init: lecun-uniform}
 descriptor: {name: foot-contact}
 archive: {name: cvt, centroids: 64, generator: kmeans, samples: 5000}
 emitter:
