@@ -70,7 +70,13 @@ class Walker2D(AbstractBraxTask):
 
 
 class Walker2DConfig(EnvConfig):
-    """Walker 2D: Brax pipeline and episode length (1000 in the paper)."""
+    """Walker 2D: Brax pipeline and episode length (1000 in the paper).
+
+    ``generalized`` by default: ``spring`` is 3.5x faster per PGA generation but
+    its walker falls several times more slowly than ``generalized``'s, ``mjx``'s
+    and the paper's ``brax.v1`` one, and its elites do not carry over
+    (``scripts/walker_pipelines.py``; the tasks page has the figures).
+    """
 
     name: Literal["walker2d"] = "walker2d"
     backend: Backend = "generalized"
