@@ -17,7 +17,7 @@ from qdframe.descriptors.foot_contact import FootContact, FootContactConfig
 from qdframe.descriptors.last_position import LastPosition
 from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
 from qdframe.descriptors.random import RandomNiche
-from qdframe.descriptors.snapshots import Snapshots
+from qdframe.descriptors.snapshots import Snapshots, SnapshotsConfig
 from qdframe.envs.point_maze import PointMaze
 
 from helpers import make_rollout, prefix_mask
@@ -221,11 +221,28 @@ def test_snapshots_take_evenly_spaced_valid_states_ending_with_the_final_one():
     time = 8
     observations = np.stack([np.arange(time), -np.arange(time)], axis=-1)[None].astype(np.float32) / 10
     rollout = make_rollout(observations, np.zeros((1, time, 2)), prefix_mask([6], time))
-    descriptor = Snapshots(n=3, observation_size=2)
+    descriptor = Snapshots(n=3, bounds=((-np.inf,) * 2, (np.inf,) * 2))
     # 6 valid steps: the states after steps 1, 3 and 5 (= observations 2, 4 and 6).
     expected = np.tanh(np.array([[0.2, -0.2, 0.4, -0.4, 0.6, -0.6]]))
     np.testing.assert_allclose(descriptor(None, rollout, key=KEY), expected, rtol=1e-6)
     assert descriptor.size == 6
+
+
+@pytest.mark.parametrize(
+    ("squash", "expected"),
+    [("unbounded", [0.9, -0.45]), ("all", [np.tanh(0.9), np.tanh(-0.9)]), ("none", [0.9, -0.9])],
+)
+def test_snapshots_squash_only_what_the_task_leaves_unbounded(squash, expected):
+    # x bounded in [-1, 1] is kept; y bounded in [-2, 2] is halved; under 'all', tanh on both.
+    rollout = make_rollout(np.full((1, 4, 2), [0.9, -0.9], np.float32), np.zeros((1, 4, 2)), np.ones((1, 4)))
+    descriptor = Snapshots(n=1, bounds=((-1.0, -2.0), (1.0, 2.0)), squash=squash)
+    np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [expected], rtol=1e-6)
+
+
+def test_snapshots_read_point_maze_bounds_and_keep_its_positions():
+    descriptor = SnapshotsConfig(n=2).build(PointMaze(), key=KEY)
+    rollout = make_rollout(np.full((1, 4, 2), 0.95, np.float32), np.zeros((1, 4, 2)), np.ones((1, 4)))
+    np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [[0.95] * 4], rtol=1e-6)
 
 
 def test_random_niche_ignores_behaviour_and_is_uniform():

@@ -24,11 +24,10 @@ from ..config import DescriptorConfig
 from ..cvt import kmeans_centroids, nearest_centroid
 from ..protocols import Env
 from ..types import Bounds, Descriptors, Key, Rollout
+from ._cube import Squash, checked_bounds, to_cube
 from ._fixed import AbstractFixedDescriptor
 
 Parts = Literal["state-action", "state", "action"]
-Squash = Literal["all", "unbounded", "none"]
-"""Where ``tanh`` applies: every coordinate, the unbounded ones (the others mapped affinely), none."""
 
 
 class Occupancy(AbstractFixedDescriptor):
@@ -64,21 +63,8 @@ class Occupancy(AbstractFixedDescriptor):
         self.upper = jnp.ones(bins.shape[0])
 
     def to_cube(self, points: Float[Array, "points dim"]) -> Float[Array, "points dim"]:
-        """Points in the bins' cube [-1, 1]^dim: ``tanh`` where ``squash`` says, else affine or raw.
-
-        Under ``unbounded``, a coordinate with both bounds finite goes affinely
-        from ``[low, high]`` to [-1, 1] (the identity for [-1, 1]); the others,
-        one-sided ones included, go through ``tanh``.
-        """
-        if self.squash == "none":
-            return points
-        if self.squash == "all":
-            return jnp.tanh(points)
-        low, high = self.bounds
-        bounded = jnp.isfinite(low) & jnp.isfinite(high)
-        centre = jnp.where(bounded, (low + high) / 2, 0.0)
-        half_width = jnp.where(bounded, (high - low) / 2, 1.0)
-        return jnp.where(bounded[None, :], (points - centre[None, :]) / half_width[None, :], jnp.tanh(points))
+        """Points in the bins' cube [-1, 1]^dim, as ``squash`` says (`to_cube`)."""
+        return to_cube(points, self.bounds, self.squash)
 
     def bin_indices(self, rollout: Rollout) -> Int[Array, "batch time"]:
         """The bin of every step's pair, valid or not."""
@@ -116,13 +102,7 @@ def _bounds(env: Env, parts: Parts) -> Bounds:
         "state": (observation_low, observation_high, env.observation_size),
         "action": (action_low, action_high, env.action_size),
     }[parts]
-    if not len(low) == len(high) == size:
-        raise ValueError(
-            f"the task declares {len(low)} and {len(high)} bounds for {size} {parts} coordinates"
-        )
-    if not all(lo < hi for lo, hi in zip(low, high, strict=True)):
-        raise ValueError(f"the task's {parts} bounds need low < high everywhere, got {low} and {high}")
-    return low, high
+    return checked_bounds(low, high, size, parts)
 
 
 class OccupancyConfig(DescriptorConfig):
