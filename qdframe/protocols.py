@@ -9,11 +9,12 @@ or a plugin's, can stand in for any other.
 
 from __future__ import annotations
 
-from typing import Literal, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 from brax.envs.base import State
 from jaxtyping import Array, Bool, Float, PyTree
 
+from .spaces import AbstractSpace
 from .types import AddStatus, Bounds, Descriptors, Fitness, Genotypes, Key, Layout, Rollout
 
 
@@ -109,8 +110,7 @@ class Descriptor(Protocol):
     ``state`` is whatever the descriptor learns during a run (AURORA's encoder;
     ``None`` for fixed descriptors); ``update`` is called once per generation
     with the generation's rollouts. ``space`` tells archives which geometry the
-    descriptors live in: a box between ``lower`` and ``upper``, or the
-    probability simplex (occupancy measures).
+    descriptors live in (`qdframe.spaces`).
     """
 
     @property
@@ -119,18 +119,8 @@ class Descriptor(Protocol):
         ...
 
     @property
-    def space(self) -> Literal["box", "simplex"]:
-        """``box`` or ``simplex``."""
-        ...
-
-    @property
-    def lower(self) -> Float[Array, " descriptor"]:
-        """Lower bound per coordinate."""
-        ...
-
-    @property
-    def upper(self) -> Float[Array, " descriptor"]:
-        """Upper bound per coordinate."""
+    def space(self) -> AbstractSpace:
+        """Where the descriptors lie: a `Box`, the `Simplex`, an `Unbounded` latent."""
         ...
 
     def init(self, *, key: Key) -> PyTree:

@@ -27,6 +27,7 @@ from .checkpoint import checkpoints, load_latest, save_checkpoint
 from .devices import shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
 from .plots import plot_archive, plot_arena, plot_progress
+from .spaces import Box
 from .types import Genotypes, Key, Rollout
 
 if TYPE_CHECKING:
@@ -336,14 +337,14 @@ def _write_results(
 ) -> None:
     save_archive(out / "archive.npz", state.archive)
     plot_progress(history, env.solved_threshold, out / "progress.png")
-    descriptor = algorithm.descriptor
-    if descriptor.size == 2 and descriptor.space == "box":
+    space = algorithm.descriptor.space
+    if isinstance(space, Box) and space.size == 2:
         filled = np.asarray(state.archive.filled)
         plot_archive(
             np.asarray(state.archive.descriptors)[filled],
             np.asarray(state.archive.fitness)[filled],
-            np.asarray(descriptor.lower),
-            np.asarray(descriptor.upper),
+            np.asarray(space.lower),
+            np.asarray(space.upper),
             out / "archive.png",
         )
     scorer = algorithm.scorer

@@ -19,6 +19,7 @@ from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
 from qdframe.descriptors.random import RandomNiche
 from qdframe.descriptors.snapshots import Snapshots
 from qdframe.envs.point_maze import PointMaze
+from qdframe.spaces import Box, Simplex
 
 from helpers import make_rollout, prefix_mask
 
@@ -71,7 +72,7 @@ def test_occupancy_parts_choose_the_binned_dimensions_and_their_bounds(parts, di
     config = OccupancyConfig(bins=8, samples=500, parts=parts)
     descriptor = config.build(ThreeActions(), key=KEY)
     assert descriptor.bins.shape == (8, dim)
-    assert descriptor.space == "simplex" and descriptor.size == 8
+    assert descriptor.space == Simplex(8) and descriptor.size == 8
     low = {"state": [-1, -1], "action": [-1, -2, -np.inf], "state-action": [-1, -1, -1, -2, -np.inf]}[parts]
     np.testing.assert_array_equal(descriptor.bounds[0], low)
     np.testing.assert_array_equal(descriptor.bounds[1], -np.asarray(low))
@@ -178,7 +179,7 @@ def test_last_position_is_the_position_at_the_last_valid_step_clipped():
     positions = np.array([[[0.1, 0.2], [0.3, 0.4], [9.0, 9.0]], [[0.5, 0.5], [5.0, -5.0], [0.0, 0.0]]])
     mask = prefix_mask([2, 2], 3)
     rollout = make_rollout(np.zeros((2, 3, 2)), np.zeros((2, 3, 2)), mask, positions=positions)
-    descriptor = LastPosition(lower=-jnp.ones(2), upper=jnp.ones(2))
+    descriptor = LastPosition(space=Box(-jnp.ones(2), jnp.ones(2)))
     np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [[0.3, 0.4], [1.0, -1.0]])
 
 
@@ -192,7 +193,7 @@ def feet_rollout(feet, lengths, repeats=1):
 def test_foot_contact_is_the_fraction_of_valid_steps_each_foot_touches():
     # Two feet, four steps; the second rollout's last two steps are invalid and must not count.
     feet = [[[1, 0], [1, 1], [0, 1], [0, 1]], [[1, 1], [0, 1], [1, 1], [1, 1]]]
-    descriptor = FootContact(lower=jnp.zeros(2), upper=jnp.ones(2))
+    descriptor = FootContact(space=Box(jnp.zeros(2), jnp.ones(2)))
     np.testing.assert_allclose(
         descriptor(None, feet_rollout(feet, [4, 2]), key=KEY), [[0.5, 0.75], [0.5, 1.0]]
     )
@@ -207,7 +208,7 @@ def test_foot_contact_is_the_fraction_of_valid_steps_each_foot_touches():
     lengths=st.lists(st.integers(1, 6), min_size=3, max_size=3),
 )
 def test_foot_contact_lies_in_the_unit_box(feet, lengths):
-    descriptor = FootContact(lower=jnp.zeros(2), upper=jnp.ones(2))
+    descriptor = FootContact(space=Box(jnp.zeros(2), jnp.ones(2)))
     values = np.asarray(descriptor(None, feet_rollout(feet, lengths), key=KEY))
     assert values.shape == (3, 2) and (values >= 0).all() and (values <= 1).all()
 

@@ -26,6 +26,7 @@ from jaxtyping import install_import_hook
 
 from qdframe.envs.point_maze import PointMazeConfig
 from qdframe.protocols import Descriptor
+from qdframe.spaces import Box
 from qdframe.types import Rollout
 
 PLUGIN = Path(__file__).resolve().parents[1] / "plugins" / "qdframe-example"
@@ -113,9 +114,9 @@ def test_mean_position_averages_valid_steps_and_repeats(monkeypatch: pytest.Monk
     env = PointMazeConfig(episode_length=3).build()
     descriptor = module.MeanPositionConfig().build(env, key=jax.random.key(0))
     assert isinstance(descriptor, Descriptor)
-    assert (descriptor.size, descriptor.space) == (2, "box")
-    np.testing.assert_array_equal(descriptor.lower, [-1.0, -1.0])
-    np.testing.assert_array_equal(descriptor.upper, [1.0, 1.0])
+    assert descriptor.size == 2 and isinstance(descriptor.space, Box)
+    np.testing.assert_array_equal(descriptor.space.lower, [-1.0, -1.0])
+    np.testing.assert_array_equal(descriptor.space.upper, [1.0, 1.0])
 
     # two policies rolled out twice each (policy-major rows), three steps
     position = jnp.asarray(

@@ -10,6 +10,7 @@ import pytest
 from qdframe import Archive, Descriptor, Emitter, Env, Scorer
 from qdframe.descriptors.occupancy import Occupancy
 from qdframe.registry import RegistryError, components, lookup
+from qdframe.spaces import AbstractSpace
 from qdframe.types import Rollout
 
 KEY = jax.random.key(0)
@@ -22,7 +23,8 @@ def test_descriptors_implement_the_protocol(name):
     env = lookup("envs", "walker2d")().build() if name == "foot-contact" else ENV
     descriptor = lookup("descriptors", name)(**options).build(env, key=KEY)
     assert isinstance(descriptor, Descriptor)
-    assert descriptor.lower.shape == descriptor.upper.shape == (descriptor.size,)
+    assert descriptor.space.size == descriptor.size
+    assert isinstance(descriptor.space, AbstractSpace)
 
 
 @pytest.mark.parametrize("name", sorted(components("archives")))

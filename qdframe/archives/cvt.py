@@ -40,9 +40,10 @@ class CVTArchiveConfig(ArchiveConfig):
     """``centroids`` niches from a generator.
 
     ``kmeans``: Lloyd's k-means over ``samples`` uniform points of the
-    descriptor's box (CVT-MAP-Elites); ``dirichlet``: Dirichlet(``alpha``)
-    samples on the simplex (for occupancy descriptors); ``auto`` picks
-    ``dirichlet`` for simplex descriptors and ``kmeans`` otherwise.
+    descriptor space's bounding box (CVT-MAP-Elites); ``dirichlet``:
+    Dirichlet(``alpha``) samples on the simplex (for occupancy descriptors);
+    ``auto``: what the descriptor's space draws (`AbstractSpace.cvt_centroids`:
+    ``dirichlet`` on the simplex, ``kmeans`` in a box).
     """
 
     name: Literal["cvt"] = "cvt"
@@ -61,13 +62,14 @@ class CVTArchiveConfig(ArchiveConfig):
 
     def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> CVTArchive:
         """An empty CVT archive whose centroids come from the chosen generator."""
-        generator = self.generator
-        if generator == "auto":
-            generator = "dirichlet" if descriptor.space == "simplex" else "kmeans"
-        if generator == "dirichlet":
-            centroids = dirichlet_centroids(self.centroids, descriptor.size, key=key, alpha=self.alpha)
-        else:
-            centroids = kmeans_centroids(
-                self.centroids, descriptor.lower, descriptor.upper, key=key, samples=self.samples
+        space, name = descriptor.space, type(descriptor).__name__
+        if self.generator == "auto":
+            centroids = space.cvt_centroids(
+                self.centroids, key=key, samples=self.samples, alpha=self.alpha, descriptor=name
             )
+        elif self.generator == "dirichlet":
+            centroids = dirichlet_centroids(self.centroids, space.size, key=key, alpha=self.alpha)
+        else:
+            lower, upper = space.bounding_box(descriptor=name)
+            centroids = kmeans_centroids(self.centroids, lower, upper, key=key, samples=self.samples)
         return CVTArchive(centroids, genotype_example)

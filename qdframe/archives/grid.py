@@ -58,7 +58,6 @@ class GridArchiveConfig(ArchiveConfig):
     cells: tuple[PositiveInt, ...] = Field(default=(1001,), min_length=1)
 
     def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> GridArchive:
-        """An empty grid over the descriptor's box."""
-        if descriptor.space == "simplex":
-            raise ValueError("a grid cannot tessellate the simplex of an occupancy descriptor; use 'cvt'")
-        return GridArchive(descriptor.lower, descriptor.upper, self.cells, genotype_example)
+        """An empty grid over the bounds the descriptor's space gives a grid (a box's own)."""
+        low, high = descriptor.space.grid_bounds(descriptor=type(descriptor).__name__)
+        return GridArchive(low, high, self.cells, genotype_example)

@@ -2,30 +2,25 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 import equinox as eqx
-from jaxtyping import Array, Float
 
+from ..spaces import AbstractSpace
 from ..types import Key, Rollout
 
 
 class AbstractFixedDescriptor(eqx.Module):
     """A descriptor whose state is ``None`` and whose space is fixed at construction.
 
-    Subclasses provide the bounds ``lower`` and ``upper`` (arrays, one entry per
-    descriptor coordinate) and the class variable ``space``; ``size``, ``init``
-    and ``update`` follow from them.
+    Subclasses provide ``space`` (a field or property) and ``__call__``; ``size``,
+    ``init`` and ``update`` follow.
     """
 
-    lower: eqx.AbstractVar[Float[Array, " descriptor"]]
-    upper: eqx.AbstractVar[Float[Array, " descriptor"]]
-    space: eqx.AbstractClassVar[Literal["box", "simplex"]]
+    space: eqx.AbstractVar[AbstractSpace]
 
     @property
     def size(self) -> int:
         """Number of descriptor coordinates."""
-        return self.lower.shape[0]
+        return self.space.size
 
     def init(self, *, key: Key) -> None:
         """Nothing to learn: the state is ``None``."""

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
 
 from ..config import DescriptorConfig
 from ..protocols import Env
+from ..spaces import Box
 from ..types import Descriptors, Key, Rollout
 from ._fixed import AbstractFixedDescriptor
 
@@ -21,9 +21,7 @@ class FootContact(AbstractFixedDescriptor):
     its rollouts together), as the occupancy descriptor pools them.
     """
 
-    lower: Float[Array, " descriptor"]
-    upper: Float[Array, " descriptor"]
-    space: ClassVar[Literal["box"]] = "box"
+    space: Box
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         """Contact fractions, one row per policy."""
@@ -49,4 +47,4 @@ class FootContactConfig(DescriptorConfig):
                 "tasks that do: walker2d"
             )
         feet = jax.eval_shape(env.reset, key).info["feet"].shape[0]
-        return FootContact(lower=jnp.zeros(feet), upper=jnp.ones(feet))
+        return FootContact(space=Box(jnp.zeros(feet), jnp.ones(feet)))

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Literal
 
 import jax.numpy as jnp
-from jaxtyping import Array, Float
 
 from ..config import DescriptorConfig
 from ..protocols import Env
+from ..spaces import Box
 from ..types import Descriptors, Key, Rollout
 from ._fixed import AbstractFixedDescriptor
 
@@ -19,14 +19,12 @@ class LastPosition(AbstractFixedDescriptor):
     Averaged over a policy's repeats when it was rolled out several times.
     """
 
-    lower: Float[Array, " descriptor"]
-    upper: Float[Array, " descriptor"]
-    space: ClassVar[Literal["box"]] = "box"
+    space: Box
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         """Final positions, one row per policy."""
         final = rollout.at_last_valid_step(rollout.extras["position"])
-        return jnp.clip(rollout.per_policy(final), self.lower[None, :], self.upper[None, :])
+        return jnp.clip(rollout.per_policy(final), self.space.lower[None, :], self.space.upper[None, :])
 
 
 class LastPositionConfig(DescriptorConfig):
@@ -39,4 +37,4 @@ class LastPositionConfig(DescriptorConfig):
         if "position" not in env.rollout_extras:
             raise ValueError(f"task {type(env).__name__} records no 'position' for last-position")
         low, high = env.position_bounds
-        return LastPosition(lower=jnp.asarray(low), upper=jnp.asarray(high))
+        return LastPosition(space=Box(jnp.asarray(low), jnp.asarray(high)))

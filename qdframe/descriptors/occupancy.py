@@ -12,7 +12,7 @@ being packed into [-0.76, 0.76].
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Literal
 
 import equinox as eqx
 import jax
@@ -23,6 +23,7 @@ from pydantic import Field, PositiveInt, model_validator
 from ..config import DescriptorConfig
 from ..cvt import kmeans_centroids, nearest_centroid
 from ..protocols import Env
+from ..spaces import Simplex
 from ..types import Bounds, Descriptors, Key, Rollout
 from ._fixed import AbstractFixedDescriptor
 
@@ -46,9 +47,7 @@ class Occupancy(AbstractFixedDescriptor):
     parts: Parts = eqx.field(static=True)
     squash: Squash = eqx.field(static=True)
     chunk_size: int = eqx.field(static=True)
-    lower: Float[Array, " descriptor"]
-    upper: Float[Array, " descriptor"]
-    space: ClassVar[Literal["simplex"]] = "simplex"
+    space: Simplex
 
     def __init__(
         self,
@@ -60,8 +59,7 @@ class Occupancy(AbstractFixedDescriptor):
     ):
         self.bins, self.parts, self.squash, self.chunk_size = bins, parts, squash, chunk_size
         self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
-        self.lower = jnp.zeros(bins.shape[0])
-        self.upper = jnp.ones(bins.shape[0])
+        self.space = Simplex(bins.shape[0])
 
     def to_cube(self, points: Float[Array, "points dim"]) -> Float[Array, "points dim"]:
         """Points in the bins' cube [-1, 1]^dim: ``tanh`` where ``squash`` says, else affine or raw.

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
 from ..config import DescriptorConfig
 from ..protocols import Env
+from ..spaces import Box
 from ..types import Descriptors, Key, Rollout
 from ._fixed import AbstractFixedDescriptor
 
@@ -22,13 +22,10 @@ class RandomNiche(AbstractFixedDescriptor):
     no niche protects any particular behaviour (section 3.4).
     """
 
-    lower: Float[Array, " descriptor"]
-    upper: Float[Array, " descriptor"]
-    space: ClassVar[Literal["box"]] = "box"
+    space: Box
 
     def __init__(self, k: int = 1):
-        self.lower = jnp.zeros(k)
-        self.upper = jnp.ones(k)
+        self.space = Box(jnp.zeros(k), jnp.ones(k))
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         """Uniform draws, one row per policy."""

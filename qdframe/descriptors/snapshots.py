@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Literal
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
 from ..config import DescriptorConfig
 from ..protocols import Env
+from ..spaces import Box
 from ..types import Descriptors, Key, Rollout
 from ._fixed import AbstractFixedDescriptor
 
@@ -24,14 +24,11 @@ class Snapshots(AbstractFixedDescriptor):
     """
 
     n: int = eqx.field(static=True)
-    lower: Float[Array, " descriptor"]
-    upper: Float[Array, " descriptor"]
-    space: ClassVar[Literal["box"]] = "box"
+    space: Box
 
     def __init__(self, n: int, observation_size: int):
         self.n = n
-        self.lower = -jnp.ones(n * observation_size)
-        self.upper = jnp.ones(n * observation_size)
+        self.space = Box(-jnp.ones(n * observation_size), jnp.ones(n * observation_size))
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         # Integer arithmetic: step i ends segment i of n equal parts of the valid steps.

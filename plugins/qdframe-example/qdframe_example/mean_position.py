@@ -9,7 +9,7 @@ archives (CVT, grid) apply unchanged.
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Literal
 
 import jax.numpy as jnp
 from jaxtyping import Array, Float
@@ -17,6 +17,7 @@ from jaxtyping import Array, Float
 from qdframe.config import DescriptorConfig
 from qdframe.descriptors import AbstractFixedDescriptor
 from qdframe.protocols import Env
+from qdframe.spaces import Box
 from qdframe.types import Key, Rollout
 
 
@@ -26,9 +27,7 @@ class MeanPosition(AbstractFixedDescriptor):
     Averaged over a policy's repeats when it was rolled out several times.
     """
 
-    lower: Float[Array, " descriptor"]
-    upper: Float[Array, " descriptor"]
-    space: ClassVar[Literal["box"]] = "box"
+    space: Box
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Float[Array, "batch descriptor"]:
         position = rollout.extras["position"]
@@ -37,7 +36,7 @@ class MeanPosition(AbstractFixedDescriptor):
         count = jnp.maximum(jnp.sum(weight, axis=1), 1.0)
         mean = jnp.sum(position * weight, axis=1) / count
         # explicit leading axis: qdframe's tests run with rank promotion set to "raise"
-        return jnp.clip(rollout.per_policy(mean), self.lower[None, :], self.upper[None, :])
+        return jnp.clip(rollout.per_policy(mean), self.space.lower[None, :], self.space.upper[None, :])
 
 
 class MeanPositionConfig(DescriptorConfig):
@@ -49,4 +48,4 @@ class MeanPositionConfig(DescriptorConfig):
         if "position" not in env.rollout_extras:
             raise ValueError(f"task {type(env).__name__} records no 'position' for mean-position")
         low, high = env.position_bounds
-        return MeanPosition(lower=jnp.asarray(low), upper=jnp.asarray(high))
+        return MeanPosition(space=Box(jnp.asarray(low), jnp.asarray(high)))
