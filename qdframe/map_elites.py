@@ -50,7 +50,7 @@ class MAPElites(eqx.Module):
         descriptor_state = self.descriptor.init(key=descriptor_key)
         fitness, rollout = self.scorer(genotypes, key=score_key)
         descriptors = self.descriptor(descriptor_state, rollout, key=describe_key)
-        archive, _ = archive.add(genotypes, descriptors, fitness)
+        archive, _, _ = archive.add(genotypes, descriptors, fitness)
         emitter_state = self.emitter.init(archive, genotypes, fitness, rollout, key=emitter_key)
         return QDState(
             archive=archive,
@@ -70,7 +70,7 @@ class MAPElites(eqx.Module):
         offspring = self.emitter.ask(state.emitter_state, state.archive, key=ask_key)
         fitness, rollout = self.scorer(offspring, key=score_key)
         descriptors = self.descriptor(state.descriptor_state, rollout, key=describe_key)
-        archive, _ = state.archive.add(offspring, descriptors, fitness)
+        archive, _, _ = state.archive.add(offspring, descriptors, fitness)
         finite = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(descriptors), axis=1)
         descriptor_state = self.descriptor.update(state.descriptor_state, rollout, key=update_key)
         emitter_state = self.emitter.tell(

@@ -15,7 +15,17 @@ from brax.envs.base import State
 from jaxtyping import Array, Bool, Float, PyTree
 
 from .spaces import AbstractSpace
-from .types import AddStatus, Bounds, Descriptors, Fitness, Genotypes, Key, Layout, Rollout
+from .types import (
+    AddStatus,
+    Bounds,
+    Descriptors,
+    Fitness,
+    Genotypes,
+    Improvement,
+    Key,
+    Layout,
+    Rollout,
+)
 
 
 @runtime_checkable
@@ -141,14 +151,17 @@ class Archive(Protocol):
     """A container of elites, itself a pytree, updated functionally.
 
     ``add`` returns the new archive and, per candidate, what happened to it
-    (`AddStatus`). Non-finite fitness or descriptors are never admitted. An
-    archive need not be a fixed tessellation: an unstructured archive (AURORA)
-    implements the same three methods.
+    (`AddStatus`) and its improvement over its niche's elite (`Improvement`).
+    Non-finite fitness or descriptors are never admitted. Each elite carries its
+    ``extras`` (a descriptor's features), which move with it. An archive need
+    not be a fixed tessellation: an unstructured archive (AURORA) implements the
+    same methods.
     """
 
     fitness: Float[Array, " niche"]
     descriptors: Float[Array, "niche descriptor"]
     genotypes: Genotypes
+    extras: PyTree
 
     @property
     def filled(self) -> Bool[Array, " niche"]:
@@ -156,9 +169,24 @@ class Archive(Protocol):
         ...
 
     def add(
-        self, genotypes: Genotypes, descriptors: Descriptors, fitness: Fitness
-    ) -> tuple[Archive, AddStatus]:
-        """The archive with the candidates that earned a place, and each one's status."""
+        self,
+        genotypes: Genotypes,
+        descriptors: Descriptors,
+        fitness: Fitness,
+        extras: PyTree = None,
+    ) -> tuple[Archive, AddStatus, Improvement]:
+        """The archive with the candidates that earned a place, each one's status and improvement.
+
+        ``extras`` (leading batch axis; ``None`` for none) are stored with the admitted elites.
+        """
+        ...
+
+    def redescribe(self, descriptors: Float[Array, "niche descriptor"]) -> Archive:
+        """The stored elites re-inserted under new ``descriptors`` (one row per niche, filled or not).
+
+        Used after a learned descriptor changed: fitness, genotypes and extras move
+        with their elite, and where several now share a niche the best is kept.
+        """
         ...
 
     def sample(self, n: int, *, key: Key) -> Genotypes:

@@ -90,4 +90,14 @@ class Layout(NamedTuple):
 AddStatus: TypeAlias = Int[Array, " batch"]
 """What an archive did with each candidate: 0 not added, 1 improved a niche, 2 new niche."""
 
+Improvement: TypeAlias = Float[Array, " batch"]
+"""How much each candidate beat its niche's elite, as pyribs reports it.
+
+The fitness minus that of the elite its niche held before the batch, or the
+fitness itself where the niche was empty; 0 where the fitness or a descriptor
+coordinate is not finite (never a contender). As it is measured against the
+archive before the batch, a candidate beaten by a sibling of its batch can have
+status 0 and a positive improvement; status 1 always comes with a positive one.
+"""
+
 Metrics: TypeAlias = dict[str, Float[Array, "*generations"]]

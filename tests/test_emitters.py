@@ -16,7 +16,7 @@ from qdframe.registry import components, lookup
 def archive_with(parents: np.ndarray) -> CVTArchive:
     centroids = jnp.asarray(np.eye(len(parents), dtype=np.float32))
     archive = CVTArchive(centroids, {"w": jnp.zeros(parents.shape[1])})
-    archive, _ = archive.add({"w": jnp.asarray(parents)}, centroids, jnp.zeros(len(parents)))
+    archive, _, _ = archive.add({"w": jnp.asarray(parents)}, centroids, jnp.zeros(len(parents)))
     return archive
 
 

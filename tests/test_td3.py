@@ -46,7 +46,7 @@ def archive_of_policies(n: int) -> CVTArchive:
     policies = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), key=k))(jax.random.split(jax.random.key(1), n))
     centroids = jnp.eye(n, 2) + jnp.arange(n)[:, None].astype(jnp.float32)
     archive = CVTArchive(centroids, jax.tree.map(lambda leaf: leaf[0], policies))
-    archive, _ = archive.add(policies, centroids, jnp.zeros(n))
+    archive, _, _ = archive.add(policies, centroids, jnp.zeros(n))
     return archive
 
 

@@ -7,9 +7,9 @@ import abc
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, Bool, Float, Int, PyTree
 
-from ..types import AddStatus, Descriptors, Fitness, Genotypes, Key
+from ..types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
 
 NOT_ADDED, IMPROVED, NEW_NICHE = 0, 1, 2
 
@@ -21,11 +21,14 @@ class AbstractTessellatedArchive(eqx.Module):
     niche, also among several candidates for the same niche in one batch (the
     first of equals wins), and admits a candidate only if its fitness and every
     descriptor coordinate are finite and it beats the niche's elite strictly.
+    Each elite's ``extras`` (a learned descriptor's features; ``{}`` otherwise)
+    are stored beside its genotype and move with it.
     """
 
     fitness: eqx.AbstractVar[Float[Array, " niche"]]
     descriptors: eqx.AbstractVar[Float[Array, "niche descriptor"]]
     genotypes: eqx.AbstractVar[Genotypes]
+    extras: eqx.AbstractVar[PyTree]
 
     @abc.abstractmethod
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
@@ -42,9 +45,19 @@ class AbstractTessellatedArchive(eqx.Module):
         return self.fitness > -jnp.inf
 
     def add(
-        self, genotypes: Genotypes, descriptors: Descriptors, fitness: Fitness
-    ) -> tuple[AbstractTessellatedArchive, AddStatus]:
-        """Insert a batch; returns the new archive and each candidate's `AddStatus`."""
+        self,
+        genotypes: Genotypes,
+        descriptors: Descriptors,
+        fitness: Fitness,
+        extras: PyTree = None,
+    ) -> tuple[AbstractTessellatedArchive, AddStatus, Improvement]:
+        """Insert a batch; returns the new archive, each candidate's `AddStatus` and improvement.
+
+        The improvement is the fitness minus the niche's elite's before the batch,
+        the fitness itself for an empty niche, and 0 for a non-finite candidate
+        (`qdframe.types.Improvement`). ``extras`` (``None``: none) go with the
+        admitted candidates.
+        """
         batch = fitness.shape[0]
         valid = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(descriptors), axis=1)
         niche = jnp.where(valid, self.niche_of(jnp.where(valid[:, None], descriptors, 0.0)), self.size)
@@ -55,9 +68,11 @@ class AbstractTessellatedArchive(eqx.Module):
             jnp.where(score == best[niche], candidate, batch), niche, num_segments=self.size + 1
         )
         incumbent = jnp.concatenate([self.fitness, jnp.full((1,), jnp.inf)])[niche]
+        empty = incumbent == -jnp.inf
         wins = valid & (first_best[niche] == candidate) & (score > incumbent)
         target = jnp.where(wins, niche, self.size)
-        status = jnp.where(wins, jnp.where(incumbent == -jnp.inf, NEW_NICHE, IMPROVED), NOT_ADDED)
+        status = jnp.where(wins, jnp.where(empty, NEW_NICHE, IMPROVED), NOT_ADDED)
+        improvement = jnp.where(valid, jnp.where(empty, score, score - incumbent), 0.0)
 
         def put(stored: Array, new: Array) -> Array:
             # Rows are scattered flat: vmapped (several seeds at once), a scatter of
@@ -66,15 +81,36 @@ class AbstractTessellatedArchive(eqx.Module):
             return rows.reshape(stored.shape)
 
         archive = eqx.tree_at(
-            lambda a: (a.fitness, a.descriptors, a.genotypes),
+            lambda a: (a.fitness, a.descriptors, a.genotypes, a.extras),
             self,
             (
                 put(self.fitness, fitness),
                 put(self.descriptors, descriptors),
                 jax.tree.map(put, self.genotypes, genotypes),
+                jax.tree.map(put, self.extras, {} if extras is None else extras),
             ),
         )
-        return archive, status
+        return archive, status, improvement
+
+    def redescribe(self, descriptors: Float[Array, "niche descriptor"]) -> AbstractTessellatedArchive:
+        """The filled niches' elites re-inserted into an emptied archive under new ``descriptors``.
+
+        Each elite keeps its fitness, genotype and extras; where several now fall
+        into one niche the fittest stays (the lowest former niche among equals),
+        and an elite whose new descriptor is not finite is dropped. Rows of empty
+        niches are ignored.
+        """
+        emptied = eqx.tree_at(
+            lambda a: (a.fitness, a.descriptors, a.genotypes, a.extras),
+            self,
+            (
+                jnp.full_like(self.fitness, -jnp.inf),
+                jnp.zeros_like(self.descriptors),
+                jax.tree.map(jnp.zeros_like, self.genotypes),
+                jax.tree.map(jnp.zeros_like, self.extras),
+            ),
+        )
+        return emptied.add(self.genotypes, descriptors, self.fitness, self.extras)[0]
 
     def sample(self, n: int, *, key: Key) -> Genotypes:
         """``n`` elites drawn uniformly (with replacement) among the filled niches."""
@@ -97,11 +133,20 @@ class AbstractTessellatedArchive(eqx.Module):
 
 
 def empty_storage(
-    niches: int, descriptor_size: int, genotype_example: Genotypes
-) -> tuple[Float[Array, " niche"], Float[Array, "niche descriptor"], Genotypes]:
-    """Fitness ``-inf``, zero descriptors and zero genotypes for ``niches`` niches."""
+    niches: int, descriptor_size: int, genotype_example: Genotypes, extras_example: PyTree
+) -> tuple[Float[Array, " niche"], Float[Array, "niche descriptor"], Genotypes, PyTree]:
+    """Fitness ``-inf``, zero descriptors, genotypes and extras for ``niches`` niches.
+
+    The examples are one unbatched genotype and one elite's extras (arrays or
+    ``jax.ShapeDtypeStruct``s; ``None`` for no extras).
+    """
+
+    def zeros(example: PyTree) -> PyTree:
+        return jax.tree.map(lambda leaf: jnp.zeros((niches, *leaf.shape), leaf.dtype), example)
+
     return (
         jnp.full((niches,), -jnp.inf),
         jnp.zeros((niches, descriptor_size)),
-        jax.tree.map(lambda leaf: jnp.zeros((niches, *leaf.shape), leaf.dtype), genotype_example),
+        zeros(genotype_example),
+        zeros({} if extras_example is None else extras_example),
     )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveInt, model_validator
 
 from ..config import ArchiveConfig
@@ -15,17 +15,27 @@ from ._base import AbstractTessellatedArchive, empty_storage
 
 
 class CVTArchive(AbstractTessellatedArchive):
-    """A descriptor's niche is its nearest centroid (CVT-MAP-Elites)."""
+    """A descriptor's niche is its nearest centroid (CVT-MAP-Elites).
+
+    ``genotype_example`` is one unbatched genotype and ``extras_example`` one
+    elite's extras (``None``: nothing stored beside the genotypes).
+    """
 
     centroids: Float[Array, "niche descriptor"]
     fitness: Float[Array, " niche"]
     descriptors: Float[Array, "niche descriptor"]
     genotypes: Genotypes
+    extras: PyTree
 
-    def __init__(self, centroids: Float[Array, "niche descriptor"], genotype_example: Genotypes):
+    def __init__(
+        self,
+        centroids: Float[Array, "niche descriptor"],
+        genotype_example: Genotypes,
+        extras_example: PyTree = None,
+    ):
         self.centroids = centroids
-        self.fitness, self.descriptors, self.genotypes = empty_storage(
-            centroids.shape[0], centroids.shape[1], genotype_example
+        self.fitness, self.descriptors, self.genotypes, self.extras = empty_storage(
+            centroids.shape[0], centroids.shape[1], genotype_example, extras_example
         )
 
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:

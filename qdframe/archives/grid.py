@@ -7,7 +7,7 @@ from typing import Literal
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveInt
 
 from ..config import ArchiveConfig
@@ -19,7 +19,8 @@ from ._base import AbstractTessellatedArchive, empty_storage
 class GridArchive(AbstractTessellatedArchive):
     """``cells[i]`` equal intervals on descriptor axis ``i`` between ``low`` and ``high``.
 
-    Descriptors outside the box are clipped into its border cells.
+    Descriptors outside the box are clipped into its border cells. The examples
+    are as for `CVTArchive`.
     """
 
     low: Float[Array, " descriptor"]
@@ -28,6 +29,7 @@ class GridArchive(AbstractTessellatedArchive):
     fitness: Float[Array, " niche"]
     descriptors: Float[Array, "niche descriptor"]
     genotypes: Genotypes
+    extras: PyTree
 
     def __init__(
         self,
@@ -35,12 +37,13 @@ class GridArchive(AbstractTessellatedArchive):
         high: Float[Array, " descriptor"],
         cells: tuple[int, ...],
         genotype_example: Genotypes,
+        extras_example: PyTree = None,
     ):
         if len(cells) != low.shape[0]:
             raise ValueError(f"{len(cells)} cell counts given for a {low.shape[0]}-d descriptor")
         self.low, self.high, self.cells = low, high, tuple(cells)
-        self.fitness, self.descriptors, self.genotypes = empty_storage(
-            math.prod(cells), low.shape[0], genotype_example
+        self.fitness, self.descriptors, self.genotypes, self.extras = empty_storage(
+            math.prod(cells), low.shape[0], genotype_example, extras_example
         )
 
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
