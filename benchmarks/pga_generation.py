@@ -26,7 +26,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from qdframe import Experiment
+from qdframe import Experiment, MAPElites
 from qdframe.cli import load_raw
 from qdframe.devices import expose_cpu_cores, shard_seeds
 from qdframe.map_elites import run_compiled
@@ -118,10 +118,13 @@ def main() -> None:
     key = jax.random.key(1)
 
     ask = eqx.filter_jit(lambda e, s, a, k: e.ask(s, a, key=k))
-    tell = eqx.filter_jit(lambda e, s, a, g, f, r, k: e.tell(s, a, g, f, r, key=k))
+    tell = eqx.filter_jit(lambda e, s, a, evaluation, k: e.tell(s, a, evaluation, key=k))
     score = eqx.filter_jit(lambda scorer, g, k: scorer(g, key=k))
     offspring = state.archive.sample(experiment.batch_size, key=key)
     fitness, rollout = score(algorithm.scorer, offspring, key)
+    _, evaluation = eqx.filter_jit(MAPElites.insert)(
+        algorithm, state.archive, offspring, fitness, rollout, state.descriptor_state, key=key
+    )
 
     def copy(tree):
         return jax.tree.map(jnp.copy, tree)
@@ -134,7 +137,7 @@ def main() -> None:
     seconds = {
         "scoring": median_seconds(lambda: score(algorithm.scorer, offspring, key), arguments.repeats),
         "critic training": median_seconds(
-            lambda: tell(td3, td3_state, state.archive, offspring, fitness, rollout, key), arguments.repeats
+            lambda: tell(td3, td3_state, state.archive, evaluation, key), arguments.repeats
         ),
         "policy gradient": median_seconds(lambda: ask(td3, td3_state, state.archive, key), arguments.repeats),
     }

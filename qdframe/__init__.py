@@ -4,13 +4,14 @@ from .experiment import Experiment
 from .map_elites import MAPElites, QDState
 from .protocols import Archive, Descriptor, Emitter, Env, Scorer
 from .run import RunResult
-from .types import Layout, Rollout
+from .types import Evaluation, Layout, Rollout
 
 __all__ = [
     "Archive",
     "Descriptor",
     "Emitter",
     "Env",
+    "Evaluation",
     "Experiment",
     "Layout",
     "MAPElites",

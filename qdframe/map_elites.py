@@ -2,8 +2,9 @@
 
 One generation: the emitter proposes offspring, the scorer rolls them out, the
 descriptor describes them, the archive keeps the best per niche, and the
-descriptor and emitter learn from what happened. ``run`` scans many
-generations inside one compiled call and returns every generation's metrics.
+descriptor and emitter learn from what happened (the emitter from the
+generation's `Evaluation`). ``run`` scans many generations inside one compiled
+call and returns every generation's metrics.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, Int, PyTree
 
 from .protocols import Archive, Descriptor, Emitter, Scorer
-from .types import Genotypes, Key
+from .types import Evaluation, Fitness, Genotypes, Key, Rollout
 
 
 class QDState(eqx.Module):
@@ -42,19 +43,19 @@ class MAPElites(eqx.Module):
         """Score and insert an initial population into an empty ``archive``.
 
         The emitter is initialised on the filled archive with the initial
-        population, its fitness and rollout (no ``tell`` follows).
+        population's `Evaluation` (no ``tell`` follows).
         """
         # Six keys, as when a ``tell`` followed ``init``: the fifth is unused, so
         # that the loop's key, and runs whose emitter learns nothing, stay as they were.
         descriptor_key, emitter_key, score_key, describe_key, _, key = jax.random.split(key, 6)
         descriptor_state = self.descriptor.init(key=descriptor_key)
         fitness, rollout = self.scorer(genotypes, key=score_key)
-        descriptors = self.descriptor(descriptor_state, rollout, key=describe_key)
-        archive, _, _ = archive.add(genotypes, descriptors, fitness)
-        emitter_state = self.emitter.init(archive, genotypes, fitness, rollout, key=emitter_key)
+        archive, evaluation = self.insert(
+            archive, genotypes, fitness, rollout, descriptor_state, key=describe_key
+        )
         return QDState(
             archive=archive,
-            emitter_state=emitter_state,
+            emitter_state=self.emitter.init(archive, evaluation, key=emitter_key),
             descriptor_state=descriptor_state,
             key=key,
             generation=jnp.zeros((), jnp.int32),
@@ -69,13 +70,11 @@ class MAPElites(eqx.Module):
         key, ask_key, score_key, describe_key, update_key, tell_key = jax.random.split(state.key, 6)
         offspring = self.emitter.ask(state.emitter_state, state.archive, key=ask_key)
         fitness, rollout = self.scorer(offspring, key=score_key)
-        descriptors = self.descriptor(state.descriptor_state, rollout, key=describe_key)
-        archive, _, _ = state.archive.add(offspring, descriptors, fitness)
-        finite = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(descriptors), axis=1)
-        descriptor_state = self.descriptor.update(state.descriptor_state, rollout, key=update_key)
-        emitter_state = self.emitter.tell(
-            state.emitter_state, archive, offspring, fitness, rollout, key=tell_key
+        archive, evaluation = self.insert(
+            state.archive, offspring, fitness, rollout, state.descriptor_state, key=describe_key
         )
+        descriptor_state = self.descriptor.update(state.descriptor_state, rollout, key=update_key)
+        emitter_state = self.emitter.tell(state.emitter_state, archive, evaluation, key=tell_key)
         state = QDState(
             archive=archive,
             emitter_state=emitter_state,
@@ -83,8 +82,24 @@ class MAPElites(eqx.Module):
             key=key,
             generation=state.generation + 1,
         )
+        finite = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(evaluation.descriptors), axis=1)
         rejected = jnp.sum(~finite).astype(jnp.float32)
         return state, archive.metrics(self.fitness_offset) | {"rejected": rejected}
+
+    def insert(
+        self,
+        archive: Archive,
+        genotypes: Genotypes,
+        fitness: Fitness,
+        rollout: Rollout,
+        descriptor_state: PyTree,
+        *,
+        key: Key,
+    ) -> tuple[Archive, Evaluation]:
+        """Describe scored ``genotypes`` and insert them; the archive and how they fared."""
+        descriptors = self.descriptor(descriptor_state, rollout, key=key)
+        archive, status, improvement = archive.add(genotypes, descriptors, fitness)
+        return archive, Evaluation(genotypes, fitness, descriptors, rollout, status, improvement)
 
     def run(
         self, state: QDState, generations: int

@@ -19,6 +19,7 @@ from .types import (
     AddStatus,
     Bounds,
     Descriptors,
+    Evaluation,
     Fitness,
     Genotypes,
     Improvement,
@@ -203,7 +204,9 @@ class Emitter(Protocol):
     """Proposes offspring (``ask``) and learns from how they fared (``tell``).
 
     ``state`` carries what the emitter learns (a TD3 critic and replay buffer,
-    an optimiser's moments; ``None`` for the iso-line GA).
+    an optimiser's moments; ``None`` for the iso-line GA). What it is told is an
+    `Evaluation`: genotypes, fitness, descriptors, full `Rollout`, and each
+    candidate's `AddStatus` and improvement.
     """
 
     @property
@@ -211,16 +214,8 @@ class Emitter(Protocol):
         """Offspring per ``ask``."""
         ...
 
-    def init(
-        self,
-        archive: Archive,
-        genotypes: Genotypes,
-        fitness: Fitness,
-        rollout: Rollout,
-        *,
-        key: Key,
-    ) -> PyTree:
-        """The emitter's state, given the initial population, its fitness and `Rollout`.
+    def init(self, archive: Archive, evaluation: Evaluation, *, key: Key) -> PyTree:
+        """The emitter's state, given the initial population's `Evaluation`.
 
         ``archive`` already holds the initial population. No ``tell`` follows for
         it: an emitter that learns from rollouts takes them in here.
@@ -231,15 +226,6 @@ class Emitter(Protocol):
         """``batch_size`` offspring."""
         ...
 
-    def tell(
-        self,
-        state: PyTree,
-        archive: Archive,
-        genotypes: Genotypes,
-        fitness: Fitness,
-        rollout: Rollout,
-        *,
-        key: Key,
-    ) -> PyTree:
-        """The state after seeing how the offspring fared (``archive`` already holds them)."""
+    def tell(self, state: PyTree, archive: Archive, evaluation: Evaluation, *, key: Key) -> PyTree:
+        """The state after seeing how its offspring fared (``archive`` already holds them)."""
         ...

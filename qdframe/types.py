@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import NamedTuple, TypeAlias
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int, PRNGKeyArray, PyTree
 
@@ -99,5 +100,38 @@ coordinate is not finite (never a contender). As it is measured against the
 archive before the batch, a candidate beaten by a sibling of its batch can have
 status 0 and a positive improvement; status 1 always comes with a positive one.
 """
+
+
+class Evaluation(eqx.Module):
+    """One batch of candidates and how they fared: what emitters and learned descriptors are told.
+
+    ``rollout`` is the batch's full `Rollout` (policy-major, ``rollout.repeats``
+    rows per candidate); ``descriptors`` are the candidates' descriptors when
+    they were inserted, ``status`` what the archive did with each (`AddStatus`)
+    and ``improvement`` how much each beat its niche's elite (`Improvement`).
+
+    Components read these fields by name, so fields can be added without breaking them.
+    """
+
+    genotypes: Genotypes
+    fitness: Fitness
+    descriptors: Descriptors
+    rollout: Rollout
+    status: AddStatus
+    improvement: Improvement
+
+    def slice(self, start: int, size: int) -> Evaluation:
+        """Candidates ``start ... start + size - 1``: rollout rows ``start*K ... (start+size)*K - 1``.
+
+        Every field has a leading candidate axis (the rollout ``K = repeats`` rows
+        per candidate), so fields added later are sliced too.
+        """
+
+        def rows(node: PyTree) -> PyTree:
+            k = node.repeats if isinstance(node, Rollout) else 1
+            return jax.tree.map(lambda leaf: leaf[start * k : (start + size) * k], node)
+
+        return jax.tree.map(rows, self, is_leaf=lambda node: isinstance(node, Rollout))
+
 
 Metrics: TypeAlias = dict[str, Float[Array, "*generations"]]

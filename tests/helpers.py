@@ -3,7 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 
-from qdframe.types import Rollout
+from qdframe.types import Evaluation, Rollout
 
 
 def make_rollout(
@@ -30,3 +30,20 @@ def make_rollout(
 def prefix_mask(lengths, time) -> np.ndarray:
     """``mask[b, t] = t < lengths[b]``."""
     return np.arange(time)[None, :] < np.asarray(lengths)[:, None]
+
+
+def make_evaluation(genotypes, rollout, *, fitness=None, descriptors=None, status=None) -> Evaluation:
+    """An `Evaluation` of ``rollout``'s policies; fitness, descriptors (1-d) and status default to zeros.
+
+    The improvement is the fitness (every niche empty), as for a first insertion.
+    """
+    policies = rollout.observations.shape[0] // rollout.repeats
+    fitness = jnp.zeros(policies) if fitness is None else jnp.asarray(fitness, dtype=jnp.float32)
+    return Evaluation(
+        genotypes=genotypes,
+        fitness=fitness,
+        descriptors=jnp.zeros((policies, 1)) if descriptors is None else jnp.asarray(descriptors),
+        rollout=rollout,
+        status=jnp.zeros(policies, jnp.int32) if status is None else jnp.asarray(status, dtype=jnp.int32),
+        improvement=fitness,
+    )

@@ -1,4 +1,4 @@
-"""The MAP-Elites loop: scanned generations, metrics, monotone progress, jit."""
+"""The MAP-Elites loop: scanned generations, metrics, monotone progress, jit, plugged-in components."""
 
 import equinox as eqx
 import jax
@@ -6,22 +6,25 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from qdframe import Experiment
+from qdframe import Emitter, Experiment, MAPElites
+from qdframe.archives import NEW_NICHE
+from qdframe.emitters import IsoLine
 from qdframe.map_elites import run_compiled
+
+EXPERIMENT = Experiment.model_validate(
+    {
+        "batch_size": 16,
+        "env": {"name": "point-maze", "episode_length": 40},
+        "descriptor": {"name": "last-position"},
+        "archive": {"name": "cvt", "centroids": 64, "samples": 2000},
+        "policy": {"name": "mlp", "hidden": [8]},
+    }
+)
 
 
 @pytest.fixture(scope="module")
 def assembly():
-    experiment = Experiment.model_validate(
-        {
-            "batch_size": 16,
-            "env": {"name": "point-maze", "episode_length": 40},
-            "descriptor": {"name": "last-position"},
-            "archive": {"name": "cvt", "centroids": 64, "samples": 2000},
-            "policy": {"name": "mlp", "hidden": [8]},
-        }
-    )
-    return experiment.build()
+    return EXPERIMENT.build()
 
 
 def copy(state):
@@ -79,3 +82,44 @@ def test_non_finite_fitness_is_counted_as_rejected_and_never_enters_the_archive(
     assert not np.isnan(fitness).any()
     _, clean = run_compiled(assembly.algorithm, copy(assembly.state), 3)
     np.testing.assert_array_equal(clean["rejected"], [0.0, 0.0, 0.0])
+
+
+class NewNiches(eqx.Module):
+    """A plugin's emitter: iso-line offspring; its state counts the candidates that filled a new niche."""
+
+    inner: IsoLine
+
+    @property
+    def batch_size(self) -> int:
+        return self.inner.batch_size
+
+    def init(self, archive, evaluation, *, key):
+        return jnp.sum(evaluation.status == NEW_NICHE)
+
+    def ask(self, state, archive, *, key):
+        return self.inner.ask(None, archive, key=key)
+
+    def tell(self, state, archive, evaluation, *, key):
+        return state + jnp.sum(evaluation.status == NEW_NICHE)
+
+
+def test_an_emitter_defined_outside_qdframe_reads_the_status_of_its_offspring(assembly):
+    emitter = NewNiches(IsoLine(batch_size=16))
+    assert isinstance(emitter, Emitter)
+    algorithm = eqx.tree_at(lambda a: a.emitter, assembly.algorithm, emitter)
+    state = eqx.filter_jit(MAPElites.init)(
+        algorithm, empty_like(assembly.state.archive), initial_population(assembly), key=jax.random.key(1)
+    )
+    state, _ = run_compiled(algorithm, state, 4)
+    # A niche, once filled, stays filled: every filled niche was one new-niche status.
+    assert int(state.emitter_state) == int(jnp.sum(state.archive.filled)) > 0
+
+
+def empty_like(archive):
+    return eqx.tree_at(lambda a: a.fitness, archive, jnp.full_like(archive.fitness, -jnp.inf))
+
+
+def initial_population(assembly):
+    """16 fresh random policies."""
+    make_policy = EXPERIMENT.policy.build(assembly.env)
+    return eqx.filter_vmap(make_policy)(jax.random.split(jax.random.key(2), 16))

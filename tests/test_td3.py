@@ -19,7 +19,7 @@ from qdframe.envs.point_maze import PointMaze
 from qdframe.policies.mlp import MLPPolicy
 from qdframe.replay import ReplayBuffer, Transitions
 
-from helpers import make_rollout
+from helpers import make_evaluation, make_rollout
 
 QDAX = np.load(Path(__file__).parent / "data" / "td3_qdax.npz")
 """Recorded by ``tests/data/record_td3_qdax.py`` with QDax 0.5.0's PGA-ME emitter (see there)."""
@@ -65,11 +65,9 @@ def trained(emitter, archive, rollout):
 
     The archive's policies stand in for the initial population.
     """
-    fitness = jnp.zeros(rollout.observations.shape[0])
     emitter = dataclasses.replace(emitter, train_on_init=True)
-    return jax.jit(
-        lambda: emitter.init(archive, archive.genotypes, fitness, rollout, key=jax.random.key(3))
-    )()
+    evaluation = make_evaluation(archive.genotypes, rollout)
+    return jax.jit(lambda: emitter.init(archive, evaluation, key=jax.random.key(3)))()
 
 
 @pytest.fixture(scope="module")
@@ -356,25 +354,22 @@ def test_the_greedy_actor_draws_its_own_batch_unless_shared(archive):
 
 def test_init_stores_the_initial_population_and_trains_only_if_asked(archive):
     rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
-    genotypes, fitness = archive.genotypes, jnp.zeros(16)
+    evaluation = make_evaluation(archive.genotypes, rollout)
     emitter = tiny_td3(critic_training_steps=3)
-    stored = emitter.init(archive, genotypes, fitness, rollout, key=jax.random.key(0))
+    stored = emitter.init(archive, evaluation, key=jax.random.key(0))
     assert int(stored.buffer.size) == 16 * 32 and int(stored.steps) == 0
     assert_tree_close(critic_leaves(stored.critic), critic_leaves(stored.target_critic), atol=0)
     again = dataclasses.replace(emitter, train_on_init=True)
-    assert int(again.init(archive, genotypes, fitness, rollout, key=jax.random.key(0)).steps) == 3
+    assert int(again.init(archive, evaluation, key=jax.random.key(0)).steps) == 3
 
 
 def test_the_greedy_actor_starts_as_the_first_genotype_or_a_sampled_elite(archive):
     rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
     outsiders = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), key=k))(jax.random.split(jax.random.key(9), 16))
-    first = tiny_td3().init(archive, outsiders, jnp.zeros(16), rollout, key=jax.random.key(0)).actor
+    evaluation = make_evaluation(outsiders, rollout)
+    first = tiny_td3().init(archive, evaluation, key=jax.random.key(0)).actor
     assert_tree_close(first, jax.tree.map(lambda leaf: leaf[0], outsiders), atol=0)
-    sampled = (
-        tiny_td3(greedy_start="sampled-elite")
-        .init(archive, outsiders, jnp.zeros(16), rollout, key=jax.random.key(0))
-        .actor
-    )
+    sampled = tiny_td3(greedy_start="sampled-elite").init(archive, evaluation, key=jax.random.key(0)).actor
     weight = np.asarray(sampled.layers[0].weight)
     assert any(np.array_equal(weight, elite) for elite in np.asarray(archive.genotypes.layers[0].weight))
 

@@ -10,7 +10,7 @@ from pydantic import Field
 
 from ..config import EmitterConfig
 from ..protocols import Archive, Env
-from ..types import Fitness, Genotypes, Key, Rollout
+from ..types import Evaluation, Genotypes, Key
 
 
 class IsoLine(eqx.Module):
@@ -25,15 +25,7 @@ class IsoLine(eqx.Module):
     iso_sigma: float = eqx.field(static=True, default=0.005)
     line_sigma: float = eqx.field(static=True, default=0.05)
 
-    def init(
-        self,
-        archive: Archive,
-        genotypes: Genotypes,
-        fitness: Fitness,
-        rollout: Rollout,
-        *,
-        key: Key,
-    ) -> None:
+    def init(self, archive: Archive, evaluation: Evaluation, *, key: Key) -> None:
         """Stateless: ``None``."""
         return None
 
@@ -59,16 +51,7 @@ class IsoLine(eqx.Module):
             [vary(x, y, k) for x, y, k in zip(leaves, jax.tree.leaves(partners), iso_keys, strict=True)],
         )
 
-    def tell(
-        self,
-        state: None,
-        archive: Archive,
-        genotypes: Genotypes,
-        fitness: Fitness,
-        rollout: Rollout,
-        *,
-        key: Key,
-    ) -> None:
+    def tell(self, state: None, archive: Archive, evaluation: Evaluation, *, key: Key) -> None:
         """Stateless: ``None``."""
         return None
 

@@ -18,6 +18,7 @@ class PGAMEConfig(EmitterConfig):
 
     The paper's setting: half policy gradient, half iso-line, TD3 hyperparameters
     of its table 4. Each member keeps its own options under ``td3`` and ``iso_line``.
+    The TD3 member is told about the whole batch (``sees_all``), as QDax's is (``use_all_data``).
     """
 
     name: Literal["pga-me"] = "pga-me"
@@ -29,4 +30,6 @@ class PGAMEConfig(EmitterConfig):
         """The GA for ``int((1 - proportion_pg) * batch_size)`` offspring, TD3 for the rest (QDax's split)."""
         ga = int((1.0 - self.proportion_pg) * batch_size)
         pg = batch_size - ga
-        return Mixture(emitters=(self.td3.build(env, pg), self.iso_line.build(env, ga)))
+        # TD3's replay buffer takes every transition of the batch, the GA's offspring's too.
+        emitters = (self.td3.build(env, pg), self.iso_line.build(env, ga))
+        return Mixture(emitters=emitters, sees_all=(True, False))

@@ -32,7 +32,7 @@ from ..config import EmitterConfig
 from ..layers import Init, linear
 from ..protocols import Archive, Env
 from ..replay import ReplayBuffer, Transitions
-from ..types import Fitness, Genotypes, Key, Rollout
+from ..types import Evaluation, Genotypes, Key, Rollout
 
 
 class QNetwork(eqx.Module):
@@ -210,15 +210,7 @@ class TD3(eqx.Module):
     truncation: Literal["mask", "bootstrap"] = eqx.field(static=True, default="mask")
     critic_init: Init = eqx.field(static=True, default="lecun-uniform")
 
-    def init(
-        self,
-        archive: Archive,
-        genotypes: Genotypes,
-        fitness: Fitness,
-        rollout: Rollout,
-        *,
-        key: Key,
-    ) -> TD3State:
+    def init(self, archive: Archive, evaluation: Evaluation, *, key: Key) -> TD3State:
         """Fresh critics and a greedy actor; the initial population's transitions in the buffer.
 
         With ``train_on_init``, the critics then train on them as after any generation.
@@ -228,7 +220,7 @@ class TD3(eqx.Module):
             self.observation_size, self.action_size, self.critic_hidden, init=self.critic_init, key=critic_key
         )
         if self.greedy_start == "first-genotype":
-            actor = jax.tree.map(lambda leaf: leaf[0], genotypes)
+            actor = jax.tree.map(lambda leaf: leaf[0], evaluation.genotypes)
         else:
             actor = jax.tree.map(lambda leaf: leaf[0], archive.sample(1, key=actor_key))
         state = TD3State(
@@ -241,21 +233,12 @@ class TD3(eqx.Module):
             buffer=ReplayBuffer(self.replay_size, self.observation_size, self.action_size),
             steps=jnp.zeros((), jnp.int32),
         )
-        state = self._store(state, rollout)
+        state = self._store(state, evaluation.rollout)
         return self._train(state, train_key) if self.train_on_init else state
 
-    def tell(
-        self,
-        state: TD3State,
-        archive: Archive,
-        genotypes: Genotypes,
-        fitness: Fitness,
-        rollout: Rollout,
-        *,
-        key: Key,
-    ) -> TD3State:
-        """Store the generation's valid transitions, then train for ``critic_training_steps``."""
-        return self._train(self._store(state, rollout), key)
+    def tell(self, state: TD3State, archive: Archive, evaluation: Evaluation, *, key: Key) -> TD3State:
+        """Store the valid transitions of ``evaluation``, then train for ``critic_training_steps``."""
+        return self._train(self._store(state, evaluation.rollout), key)
 
     def _store(self, state: TD3State, rollout: Rollout) -> TD3State:
         transitions, valid = Transitions.from_rollout(rollout, reward_scale=self.reward_scale)
