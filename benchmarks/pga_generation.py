@@ -122,8 +122,9 @@ def main() -> None:
     score = eqx.filter_jit(lambda scorer, g, k: scorer(g, key=k))
     offspring = state.archive.sample(experiment.batch_size, key=key)
     fitness, rollout = score(algorithm.scorer, offspring, key)
+    features = algorithm.descriptor.features(rollout)
     _, evaluation = eqx.filter_jit(MAPElites.insert)(
-        algorithm, state.archive, offspring, fitness, rollout, state.descriptor_state, key=key
+        algorithm, state.archive, offspring, fitness, rollout, features, state.descriptor_state, key=key
     )
 
     def copy(tree):

@@ -12,6 +12,7 @@ import abc
 from collections.abc import Callable
 from typing import ClassVar
 
+from jaxtyping import PyTree
 from pydantic import BaseModel, ConfigDict
 
 from .protocols import Archive, Descriptor, Emitter, Env, Scorer
@@ -72,8 +73,14 @@ class ArchiveConfig(ComponentConfig):
     group: ClassVar[str] = "archives"
 
     @abc.abstractmethod
-    def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> Archive:
-        """An empty archive for ``descriptor``'s space, storing genotypes shaped like the example."""
+    def build(
+        self, descriptor: Descriptor, genotype_example: Genotypes, extras_example: PyTree, *, key: Key
+    ) -> Archive:
+        """An empty archive for ``descriptor``'s space, storing genotypes and extras shaped like the examples.
+
+        ``genotype_example`` is one unbatched genotype; ``extras_example`` is one
+        elite's ``descriptor.features`` (shapes and dtypes; ``{}`` for fixed descriptors).
+        """
 
 
 class EmitterConfig(ComponentConfig):

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Union
 import equinox as eqx
 import jax
 import yaml
+from jaxtyping import PyTree
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -24,8 +25,9 @@ from pydantic import (
 )
 
 from .map_elites import MAPElites, QDState
-from .protocols import Archive, Env
+from .protocols import Archive, Descriptor, Env, Scorer
 from .registry import components, lookup
+from .types import Genotypes
 
 if TYPE_CHECKING:
     from .run import RunResult
@@ -106,11 +108,13 @@ class Experiment(BaseModel):
         descriptor = _build("descriptor", lambda: self.descriptor.build(env, key=keys["descriptor"]))
         population = eqx.filter_vmap(make_policy)(jax.random.split(keys["population"], self.batch_size))
         example = make_policy(keys["population"])
+        scorer = self.scorer.build(env, key=keys["start"])
+        extras_example = features_example(scorer, descriptor, population)
         archive: Archive = _build(
-            "archive", lambda: self.archive.build(descriptor, example, key=keys["archive"])
+            "archive", lambda: self.archive.build(descriptor, example, extras_example, key=keys["archive"])
         )
         algorithm = MAPElites(
-            scorer=self.scorer.build(env, key=keys["start"]),
+            scorer=scorer,
             descriptor=descriptor,
             emitter=_build("emitter", lambda: self.emitter.build(env, self.batch_size)),
             fitness_offset=env.fitness_offset,
@@ -146,6 +150,18 @@ class Experiment(BaseModel):
         return run_seeds(
             self, seeds, parallel=parallel, progress=progress, resume=resume, overwrite=overwrite
         )
+
+
+def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotypes) -> PyTree:
+    """Shapes and dtypes of one policy's ``descriptor.features``: what an archive keeps per elite.
+
+    Found by tracing ``population``'s scoring (nothing runs). A fixed descriptor
+    keeps no features (``{}``); its scoring, seconds to trace on a Brax task, is skipped.
+    """
+    if not descriptor.learned:
+        return {}
+    features = jax.eval_shape(lambda: descriptor.features(scorer(population, key=jax.random.key(0))[1]))
+    return jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), features)
 
 
 def _build(field: str, make: Any) -> Any:

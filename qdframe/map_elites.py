@@ -1,10 +1,10 @@
 """The MAP-Elites loop, composed only from the protocols.
 
 One generation: the emitter proposes offspring, the scorer rolls them out, the
-descriptor describes them, the archive keeps the best per niche, and the
-descriptor and emitter learn from what happened (the emitter from the
-generation's `Evaluation`). ``run`` scans many generations inside one compiled
-call and returns every generation's metrics.
+descriptor describes them, the archive keeps the best per niche, a learned
+descriptor learns (and the archive is re-described if it changed), and the
+emitter learns from the generation's `Evaluation`. ``run`` scans many
+generations inside one compiled call and returns every generation's metrics.
 """
 
 from __future__ import annotations
@@ -40,18 +40,20 @@ class MAPElites(eqx.Module):
     fitness_offset: float = eqx.field(static=True)
 
     def init(self, archive: Archive, genotypes: Genotypes, *, key: Key) -> QDState:
-        """Score and insert an initial population into an empty ``archive``.
+        """Score an initial population, train the descriptor on it, describe and insert it.
 
-        The emitter is initialised on the filled archive with the initial
-        population's `Evaluation` (no ``tell`` follows).
+        A learned descriptor's state starts trained on the initial population's
+        features, and describes it. The emitter is initialised on the filled
+        archive with the population's `Evaluation` (no ``tell`` follows).
         """
         # Six keys, as when a ``tell`` followed ``init``: the fifth is unused, so
         # that the loop's key, and runs whose emitter learns nothing, stay as they were.
         descriptor_key, emitter_key, score_key, describe_key, _, key = jax.random.split(key, 6)
-        descriptor_state = self.descriptor.init(key=descriptor_key)
         fitness, rollout = self.scorer(genotypes, key=score_key)
+        features = self.descriptor.features(rollout)
+        descriptor_state = self.descriptor.init(features, key=descriptor_key)
         archive, evaluation = self.insert(
-            archive, genotypes, fitness, rollout, descriptor_state, key=describe_key
+            archive, genotypes, fitness, rollout, features, descriptor_state, key=describe_key
         )
         return QDState(
             archive=archive,
@@ -62,18 +64,33 @@ class MAPElites(eqx.Module):
         )
 
     def step(self, state: QDState) -> tuple[QDState, dict[str, Float[Array, ""]]]:
-        """One generation: ask, score, describe, insert, update the descriptor, tell the emitter.
+        """One generation: ask, score, describe, insert, learn the descriptor, tell the emitter.
 
-        The metrics are the archive's plus ``rejected``: offspring whose fitness
-        or descriptor was NaN or infinite, which the archive never admits.
+        Only a learned descriptor is updated; where its update reports a change,
+        the archive's elites are re-described from their stored features. The
+        metrics are the archive's plus ``rejected``: offspring whose fitness or
+        descriptor was NaN or infinite, which the archive never admits.
         """
         key, ask_key, score_key, describe_key, update_key, tell_key = jax.random.split(state.key, 6)
         offspring = self.emitter.ask(state.emitter_state, state.archive, key=ask_key)
         fitness, rollout = self.scorer(offspring, key=score_key)
         archive, evaluation = self.insert(
-            state.archive, offspring, fitness, rollout, state.descriptor_state, key=describe_key
+            state.archive,
+            offspring,
+            fitness,
+            rollout,
+            self.descriptor.features(rollout),
+            state.descriptor_state,
+            key=describe_key,
         )
-        descriptor_state = self.descriptor.update(state.descriptor_state, rollout, key=update_key)
+        descriptor_state = state.descriptor_state
+        if self.descriptor.learned:
+            descriptor_state, changed = self.descriptor.update(
+                descriptor_state, archive, evaluation, key=update_key
+            )
+            archive = jax.lax.cond(
+                changed, lambda a, s: self.redescribe(a, s), lambda a, _: a, archive, descriptor_state
+            )
         emitter_state = self.emitter.tell(state.emitter_state, archive, evaluation, key=tell_key)
         state = QDState(
             archive=archive,
@@ -92,14 +109,19 @@ class MAPElites(eqx.Module):
         genotypes: Genotypes,
         fitness: Fitness,
         rollout: Rollout,
+        features: PyTree,
         descriptor_state: PyTree,
         *,
         key: Key,
     ) -> tuple[Archive, Evaluation]:
-        """Describe scored ``genotypes`` and insert them; the archive and how they fared."""
+        """Describe scored ``genotypes`` and insert them with their ``features``; how they fared."""
         descriptors = self.descriptor(descriptor_state, rollout, key=key)
-        archive, status, improvement = archive.add(genotypes, descriptors, fitness)
+        archive, status, improvement = archive.add(genotypes, descriptors, fitness, features)
         return archive, Evaluation(genotypes, fitness, descriptors, rollout, status, improvement)
+
+    def redescribe(self, archive: Archive, descriptor_state: PyTree) -> Archive:
+        """``archive`` with every elite re-described from its stored features by ``descriptor_state``."""
+        return archive.redescribe(self.descriptor.describe(descriptor_state, archive.extras))
 
     def run(
         self, state: QDState, generations: int

@@ -9,7 +9,7 @@ or a plugin's, can stand in for any other.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 from brax.envs.base import State
 from jaxtyping import Array, Bool, Float, PyTree
@@ -118,11 +118,18 @@ class Scorer(Protocol):
 class Descriptor(Protocol):
     """Maps rollouts to behaviour descriptors, one row per policy.
 
-    ``state`` is whatever the descriptor learns during a run (AURORA's encoder;
-    ``None`` for fixed descriptors); ``update`` is called once per generation
-    with the generation's rollouts. ``space`` tells archives which geometry the
-    descriptors live in (`qdframe.spaces`).
+    ``state`` is what the descriptor learns during a run (AURORA's encoder;
+    ``None`` for fixed descriptors). ``features`` are what an archive keeps per
+    elite so that a learned descriptor can re-describe it later (the encoder's
+    input; ``{}`` for fixed descriptors, so nothing is stored). ``space`` tells
+    archives which geometry the descriptors live in (`qdframe.spaces`).
+
+    ``learned`` is a class-level flag: only for learned descriptors does the
+    loop call ``update`` after every generation and, where it reports a change,
+    re-describe the archive's elites with ``describe``.
     """
+
+    learned: ClassVar[bool]
 
     @property
     def size(self) -> int:
@@ -134,16 +141,36 @@ class Descriptor(Protocol):
         """Where the descriptors lie: a `Box`, the `Simplex`, an `Unbounded` latent."""
         ...
 
-    def init(self, *, key: Key) -> PyTree:
-        """The learned state at the start of a run."""
+    def features(self, rollout: Rollout) -> PyTree:
+        """What an archive keeps per elite: leaves with a leading axis of one row per policy.
+
+        ``{}`` where the descriptor is not ``learned``: its elites are never re-described.
+        """
+        ...
+
+    def init(self, features: PyTree, *, key: Key) -> PyTree:
+        """The learned state at the start, trained on the initial population's ``features``.
+
+        The initial population is then described with this state, not by an untrained model.
+        """
         ...
 
     def __call__(self, state: PyTree, rollout: Rollout, *, key: Key) -> Descriptors:
         """One descriptor per policy (``rollout.repeats`` rollouts each)."""
         ...
 
-    def update(self, state: PyTree, rollout: Rollout, *, key: Key) -> PyTree:
-        """The state after learning from one generation's rollouts."""
+    def describe(self, state: PyTree, features: PyTree) -> Descriptors:
+        """Descriptors from stored ``features`` (one row each), to re-describe elites."""
+        ...
+
+    def update(
+        self, state: PyTree, archive: Archive, evaluation: Evaluation, *, key: Key
+    ) -> tuple[PyTree, Bool[Array, ""]]:
+        """The state after a generation, and whether it changed (then the archive is re-described).
+
+        ``archive`` already holds the generation's offspring (its ``extras`` are the
+        elites' features); ``evaluation`` says how they fared.
+        """
         ...
 
 

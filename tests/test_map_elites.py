@@ -1,5 +1,7 @@
 """The MAP-Elites loop: scanned generations, metrics, monotone progress, jit, plugged-in components."""
 
+from typing import ClassVar
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -7,9 +9,12 @@ import numpy as np
 import pytest
 
 from qdframe import Emitter, Experiment, MAPElites
-from qdframe.archives import NEW_NICHE
+from qdframe.archives import NEW_NICHE, CVTArchive
+from qdframe.cvt import kmeans_centroids
 from qdframe.emitters import IsoLine
+from qdframe.experiment import features_example
 from qdframe.map_elites import run_compiled
+from qdframe.spaces import Box
 
 EXPERIMENT = Experiment.model_validate(
     {
@@ -62,6 +67,7 @@ def test_a_generation_is_one_compiled_program_without_host_calls(assembly):
     )
     assert "while" in text  # the rollout's scan is inside the same program
     assert "callback" not in text  # and nothing in it calls back to Python
+    assert "stablehlo.case" not in text  # a fixed descriptor traces no update nor re-description
 
 
 class HalfNaN(eqx.Module):
@@ -123,3 +129,89 @@ def initial_population(assembly):
     """16 fresh random policies."""
     make_policy = EXPERIMENT.policy.build(assembly.env)
     return eqx.filter_vmap(make_policy)(jax.random.split(jax.random.key(2), 16))
+
+
+class Recentred(eqx.Module):
+    """A learned descriptor: final positions minus a learned centre, times ``20 (1 - generation / 100)``.
+
+    ``init`` learns the centre from the initial population's features. ``update``
+    moves it to the elites' mean at generation ``at`` only, the one change it
+    reports; the shrink changes every generation unreported, so that a
+    re-description at any other generation would show in the archive.
+    """
+
+    at: int = eqx.field(static=True)
+    space: Box
+    learned: ClassVar[bool] = True
+
+    @property
+    def size(self) -> int:
+        return 2
+
+    def features(self, rollout):
+        final = rollout.per_policy(rollout.at_last_valid_step(rollout.extras["position"]))
+        return {"final": final}
+
+    def init(self, features, *, key):
+        return {"centre": jnp.mean(features["final"], axis=0), "generation": jnp.zeros(())}
+
+    def describe(self, state, features):
+        return 20.0 * (features["final"] - state["centre"][None, :]) * (1.0 - state["generation"] / 100.0)
+
+    def __call__(self, state, rollout, *, key):
+        return self.describe(state, self.features(rollout))
+
+    def update(self, state, archive, evaluation, *, key):
+        generation = state["generation"] + 1.0
+        changed = generation == self.at
+        weight = archive.filled.astype(jnp.float32)[:, None]
+        mean = jnp.sum(archive.extras["final"] * weight, axis=0) / jnp.sum(weight)
+        return {"centre": jnp.where(changed, mean, state["centre"]), "generation": generation}, changed
+
+
+def test_a_learned_descriptor_describes_the_initial_population_trained_and_redescribes_only_when_changed(
+    assembly,
+):
+    descriptor = Recentred(at=3, space=Box(-2.0 * jnp.ones(2), 2.0 * jnp.ones(2)))
+    algorithm = eqx.tree_at(lambda a: a.descriptor, assembly.algorithm, descriptor)
+    population = initial_population(assembly)
+    extras = features_example(algorithm.scorer, descriptor, population)
+    assert extras == {"final": jax.ShapeDtypeStruct((2,), jnp.float32)}
+    assert features_example(algorithm.scorer, assembly.algorithm.descriptor, population) == {}
+    lower, upper = descriptor.space.lower, descriptor.space.upper
+    centroids = kmeans_centroids(64, lower, upper, key=jax.random.key(3), samples=2000)
+    genotype = jax.tree.map(lambda leaf: leaf[0], population)
+    state = eqx.filter_jit(MAPElites.init)(
+        algorithm, CVTArchive(centroids, genotype, extras), population, key=jax.random.key(1)
+    )
+    # The initial population is described by the state trained on it, not by an untrained one.
+    final = descriptor.features(algorithm.scorer(population, key=jax.random.key(0))[1])["final"]
+    np.testing.assert_allclose(state.descriptor_state["centre"], jnp.mean(final, axis=0), rtol=1e-6)
+    assert float(jnp.max(jnp.abs(state.descriptor_state["centre"]))) > 1e-3
+    archive = state.archive
+    trained = descriptor.describe(state.descriptor_state, archive.extras)
+    np.testing.assert_allclose(archive.descriptors[archive.filled], trained[archive.filled])
+
+    step = eqx.filter_jit(MAPElites.step)
+    assert "stablehlo.case" in step.lower(algorithm, state).as_text()
+    for generation in range(1, 6):
+        before = state.archive
+        state, _ = step(algorithm, state)
+        archive = state.archive
+        redescribed = descriptor.describe(state.descriptor_state, archive.extras)
+        if generation == descriptor.at:
+            # Every elite, old or new, is described by the changed state ...
+            filled = np.asarray(archive.filled)
+            np.testing.assert_allclose(archive.descriptors[filled], redescribed[filled], rtol=1e-6)
+            # ... which describes the elites from before otherwise than they were.
+            old = np.asarray(before.filled)
+            again = descriptor.describe(state.descriptor_state, before.extras)
+            assert not np.allclose(before.descriptors[old], again[old])
+        else:
+            # Elites that stayed keep their descriptors, although the state moved on.
+            kept = np.asarray(before.filled & (archive.fitness == before.fitness))
+            assert kept.any()
+            np.testing.assert_array_equal(archive.descriptors[kept], before.descriptors[kept])
+            assert not np.allclose(archive.descriptors[kept], redescribed[kept])
+    state, _ = run_compiled(algorithm, state, 2)  # the conditional re-description also scans
+    assert int(state.generation) == 7

@@ -24,10 +24,13 @@ import numpy as np
 import pytest
 from jaxtyping import install_import_hook
 
+from qdframe.archives import CVTArchive
 from qdframe.envs.point_maze import PointMazeConfig
 from qdframe.protocols import Descriptor
 from qdframe.spaces import Box
 from qdframe.types import Rollout
+
+from helpers import make_evaluation
 
 PLUGIN = Path(__file__).resolve().parents[1] / "plugins" / "qdframe-example"
 TIMEOUT = 600
@@ -114,7 +117,7 @@ def test_mean_position_averages_valid_steps_and_repeats(monkeypatch: pytest.Monk
     env = PointMazeConfig(episode_length=3).build()
     descriptor = module.MeanPositionConfig().build(env, key=jax.random.key(0))
     assert isinstance(descriptor, Descriptor)
-    assert descriptor.size == 2 and isinstance(descriptor.space, Box)
+    assert descriptor.size == 2 and isinstance(descriptor.space, Box) and not descriptor.learned
     np.testing.assert_array_equal(descriptor.space.lower, [-1.0, -1.0])
     np.testing.assert_array_equal(descriptor.space.upper, [1.0, 1.0])
 
@@ -139,10 +142,13 @@ def test_mean_position_averages_valid_steps_and_repeats(monkeypatch: pytest.Monk
         extras={"position": position},
         repeats=2,
     )
-    state = descriptor.init(key=jax.random.key(1))
+    assert descriptor.features(rollout) == {}
+    state = descriptor.init({}, key=jax.random.key(1))
     values = descriptor(state, rollout, key=jax.random.key(2))
     np.testing.assert_allclose(values, [[0.25, 0.3], [-1.0, 0.5]], rtol=1e-6)
-    assert descriptor.update(state, rollout, key=jax.random.key(3)) is None
+    archive = CVTArchive(jnp.eye(2), {"w": jnp.zeros(1)})
+    state, changed = descriptor.update(state, archive, make_evaluation({}, rollout), key=jax.random.key(3))
+    assert state is None and not changed
 
 
 @pytest.mark.slow

@@ -73,4 +73,4 @@ def test_an_unbounded_space_refuses_every_bound_naming_the_descriptor_and_an_alt
 )
 def test_archives_over_an_unbounded_descriptor_are_refused_at_build(config):
     with pytest.raises(ValueError, match="the Latent descriptor's 3 coordinates are unbounded"):
-        config.build(Latent(space=Unbounded(3)), GENOTYPE, key=KEY)
+        config.build(Latent(space=Unbounded(3)), GENOTYPE, {}, key=KEY)

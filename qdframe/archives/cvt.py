@@ -70,7 +70,9 @@ class CVTArchiveConfig(ArchiveConfig):
             )
         return self
 
-    def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> CVTArchive:
+    def build(
+        self, descriptor: Descriptor, genotype_example: Genotypes, extras_example: PyTree, *, key: Key
+    ) -> CVTArchive:
         """An empty CVT archive whose centroids come from the chosen generator."""
         space, name = descriptor.space, type(descriptor).__name__
         if self.generator == "auto":
@@ -82,4 +84,4 @@ class CVTArchiveConfig(ArchiveConfig):
         else:
             lower, upper = space.bounding_box(descriptor=name)
             centroids = kmeans_centroids(self.centroids, lower, upper, key=key, samples=self.samples)
-        return CVTArchive(centroids, genotype_example)
+        return CVTArchive(centroids, genotype_example, extras_example)

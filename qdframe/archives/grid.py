@@ -60,7 +60,9 @@ class GridArchiveConfig(ArchiveConfig):
     name: Literal["grid"] = "grid"
     cells: tuple[PositiveInt, ...] = Field(default=(1001,), min_length=1)
 
-    def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> GridArchive:
+    def build(
+        self, descriptor: Descriptor, genotype_example: Genotypes, extras_example: PyTree, *, key: Key
+    ) -> GridArchive:
         """An empty grid over the bounds the descriptor's space gives a grid (a box's own)."""
         low, high = descriptor.space.grid_bounds(descriptor=type(descriptor).__name__)
-        return GridArchive(low, high, self.cells, genotype_example)
+        return GridArchive(low, high, self.cells, genotype_example, extras_example)

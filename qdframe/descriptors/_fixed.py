@@ -2,30 +2,48 @@
 
 from __future__ import annotations
 
-import equinox as eqx
+from typing import ClassVar
 
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Bool
+
+from ..protocols import Archive
 from ..spaces import AbstractSpace
-from ..types import Key, Rollout
+from ..types import Descriptors, Evaluation, Key, Rollout
 
 
 class AbstractFixedDescriptor(eqx.Module):
-    """A descriptor whose state is ``None`` and whose space is fixed at construction.
+    """A descriptor whose state is ``None`` and whose descriptors never change once computed.
 
-    Subclasses provide ``space`` (a field or property) and ``__call__``; ``size``,
-    ``init`` and ``update`` follow.
+    Subclasses provide ``space`` (a field or property) and ``__call__``; the rest
+    of the protocol follows: ``size`` from the space, no features kept per elite
+    (``{}``), an ``init`` that ignores them and an ``update`` that never reports
+    a change, so the loop never re-describes the archive.
     """
 
     space: eqx.AbstractVar[AbstractSpace]
+    learned: ClassVar[bool] = False
 
     @property
     def size(self) -> int:
         """Number of descriptor coordinates."""
         return self.space.size
 
-    def init(self, *, key: Key) -> None:
+    def features(self, rollout: Rollout) -> dict:
+        """Nothing to keep per elite: ``{}``."""
+        return {}
+
+    def init(self, features: dict, *, key: Key) -> None:
         """Nothing to learn: the state is ``None``."""
         return None
 
-    def update(self, state: None, rollout: Rollout, *, key: Key) -> None:
-        """Nothing to learn: the state stays ``None``."""
-        return None
+    def describe(self, state: None, features: dict) -> Descriptors:
+        """Refused: a fixed descriptor keeps no features, and stored elites never need re-describing."""
+        raise TypeError(f"{type(self).__name__} is a fixed descriptor: it keeps no features to describe")
+
+    def update(
+        self, state: None, archive: Archive, evaluation: Evaluation, *, key: Key
+    ) -> tuple[None, Bool[Array, ""]]:
+        """Nothing to learn: the state stays ``None`` and never changes."""
+        return None, jnp.zeros((), bool)
