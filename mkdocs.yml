@@ -31,6 +31,7 @@ nav:
   - API reference:
       - api/index.md
       - Protocols & types: api/protocols.md
+      - Descriptor spaces: api/spaces.md
       - Envs: api/envs.md
       - Policies: api/policies.md
       - Scorers: api/scorers.md

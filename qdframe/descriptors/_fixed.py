@@ -16,8 +16,8 @@ from ..types import Descriptors, Evaluation, Key, Rollout
 class AbstractFixedDescriptor(eqx.Module):
     """A descriptor whose state is ``None`` and whose descriptors never change once computed.
 
-    Subclasses provide ``space`` (a field or property) and ``__call__``; the rest
-    of the protocol follows: ``size`` from the space, no features kept per elite
+    Subclasses provide the field ``space`` and ``__call__``; the rest of the
+    protocol follows: ``size`` from the space, no features kept per elite
     (``{}``), an ``init`` that ignores them and an ``update`` that never reports
     a change, so the loop never re-describes the archive.
     """
