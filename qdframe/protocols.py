@@ -9,12 +9,24 @@ or a plugin's, can stand in for any other.
 
 from __future__ import annotations
 
-from typing import Literal, Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 from brax.envs.base import State
 from jaxtyping import Array, Bool, Float, PyTree
 
-from .types import AddStatus, Bounds, Descriptors, Fitness, Genotypes, Key, Layout, Rollout
+from .spaces import AbstractSpace
+from .types import (
+    AddStatus,
+    Bounds,
+    Descriptors,
+    Evaluation,
+    Fitness,
+    Genotypes,
+    Improvement,
+    Key,
+    Layout,
+    Rollout,
+)
 
 
 @runtime_checkable
@@ -106,12 +118,18 @@ class Scorer(Protocol):
 class Descriptor(Protocol):
     """Maps rollouts to behaviour descriptors, one row per policy.
 
-    ``state`` is whatever the descriptor learns during a run (AURORA's encoder;
-    ``None`` for fixed descriptors); ``update`` is called once per generation
-    with the generation's rollouts. ``space`` tells archives which geometry the
-    descriptors live in: a box between ``lower`` and ``upper``, or the
-    probability simplex (occupancy measures).
+    ``state`` is what the descriptor learns during a run (AURORA's encoder;
+    ``None`` for fixed descriptors). ``features`` are what an archive keeps per
+    elite so that a learned descriptor can re-describe it later (the encoder's
+    input; ``{}`` for fixed descriptors, so nothing is stored). ``space`` tells
+    archives which geometry the descriptors live in (`qdframe.spaces`).
+
+    ``learned`` is a class-level flag: only for learned descriptors does the
+    loop call ``update`` after every generation and, where it reports a change,
+    re-describe the archive's elites with ``describe``.
     """
+
+    learned: ClassVar[bool]
 
     @property
     def size(self) -> int:
@@ -119,30 +137,40 @@ class Descriptor(Protocol):
         ...
 
     @property
-    def space(self) -> Literal["box", "simplex"]:
-        """``box`` or ``simplex``."""
+    def space(self) -> AbstractSpace:
+        """Where the descriptors lie: a `Box`, the `Simplex`, an `Unbounded` latent."""
         ...
 
-    @property
-    def lower(self) -> Float[Array, " descriptor"]:
-        """Lower bound per coordinate."""
+    def features(self, rollout: Rollout) -> PyTree:
+        """What an archive keeps per elite: leaves with a leading axis of one row per policy.
+
+        ``{}`` where the descriptor is not ``learned``: its elites are never re-described.
+        """
         ...
 
-    @property
-    def upper(self) -> Float[Array, " descriptor"]:
-        """Upper bound per coordinate."""
-        ...
+    def init(self, features: PyTree, *, key: Key) -> PyTree:
+        """The learned state at the start, trained on the initial population's ``features``.
 
-    def init(self, *, key: Key) -> PyTree:
-        """The learned state at the start of a run."""
+        The initial population is then described with this state, not by an untrained model.
+        """
         ...
 
     def __call__(self, state: PyTree, rollout: Rollout, *, key: Key) -> Descriptors:
         """One descriptor per policy (``rollout.repeats`` rollouts each)."""
         ...
 
-    def update(self, state: PyTree, rollout: Rollout, *, key: Key) -> PyTree:
-        """The state after learning from one generation's rollouts."""
+    def describe(self, state: PyTree, features: PyTree) -> Descriptors:
+        """Descriptors from stored ``features`` (one row each), to re-describe elites."""
+        ...
+
+    def update(
+        self, state: PyTree, archive: Archive, evaluation: Evaluation, *, key: Key
+    ) -> tuple[PyTree, Bool[Array, ""]]:
+        """The state after a generation, and whether it changed (then the archive is re-described).
+
+        ``archive`` already holds the generation's offspring (its ``extras`` are the
+        elites' features); ``evaluation`` says how they fared.
+        """
         ...
 
 
@@ -151,14 +179,17 @@ class Archive(Protocol):
     """A container of elites, itself a pytree, updated functionally.
 
     ``add`` returns the new archive and, per candidate, what happened to it
-    (`AddStatus`). Non-finite fitness or descriptors are never admitted. An
-    archive need not be a fixed tessellation: an unstructured archive (AURORA)
-    implements the same three methods.
+    (`AddStatus`) and its improvement over its niche's elite (`Improvement`).
+    Non-finite fitness or descriptors are never admitted. Each elite carries its
+    ``extras`` (a descriptor's features), which move with it. An archive need
+    not be a fixed tessellation: an unstructured archive (AURORA) implements the
+    same methods.
     """
 
     fitness: Float[Array, " niche"]
     descriptors: Float[Array, "niche descriptor"]
     genotypes: Genotypes
+    extras: PyTree
 
     @property
     def filled(self) -> Bool[Array, " niche"]:
@@ -166,9 +197,24 @@ class Archive(Protocol):
         ...
 
     def add(
-        self, genotypes: Genotypes, descriptors: Descriptors, fitness: Fitness
-    ) -> tuple[Archive, AddStatus]:
-        """The archive with the candidates that earned a place, and each one's status."""
+        self,
+        genotypes: Genotypes,
+        descriptors: Descriptors,
+        fitness: Fitness,
+        extras: PyTree = None,
+    ) -> tuple[Archive, AddStatus, Improvement]:
+        """The archive with the candidates that earned a place, each one's status and improvement.
+
+        ``extras`` (leading batch axis; ``None`` for none) are stored with the admitted elites.
+        """
+        ...
+
+    def redescribe(self, descriptors: Float[Array, "niche descriptor"]) -> Archive:
+        """The stored elites re-inserted under new ``descriptors`` (one row per niche, filled or not).
+
+        Used after a learned descriptor changed: fitness, genotypes and extras move
+        with their elite, and where several now share a niche the best is kept.
+        """
         ...
 
     def sample(self, n: int, *, key: Key) -> Genotypes:
@@ -185,7 +231,9 @@ class Emitter(Protocol):
     """Proposes offspring (``ask``) and learns from how they fared (``tell``).
 
     ``state`` carries what the emitter learns (a TD3 critic and replay buffer,
-    an optimiser's moments; ``None`` for the iso-line GA).
+    an optimiser's moments; ``None`` for the iso-line GA). What it is told is an
+    `Evaluation`: genotypes, fitness, descriptors, full `Rollout`, and each
+    candidate's `AddStatus` and improvement.
     """
 
     @property
@@ -193,16 +241,8 @@ class Emitter(Protocol):
         """Offspring per ``ask``."""
         ...
 
-    def init(
-        self,
-        archive: Archive,
-        genotypes: Genotypes,
-        fitness: Fitness,
-        rollout: Rollout,
-        *,
-        key: Key,
-    ) -> PyTree:
-        """The emitter's state, given the initial population, its fitness and `Rollout`.
+    def init(self, archive: Archive, evaluation: Evaluation, *, key: Key) -> PyTree:
+        """The emitter's state, given the initial population's `Evaluation`.
 
         ``archive`` already holds the initial population. No ``tell`` follows for
         it: an emitter that learns from rollouts takes them in here.
@@ -213,15 +253,6 @@ class Emitter(Protocol):
         """``batch_size`` offspring."""
         ...
 
-    def tell(
-        self,
-        state: PyTree,
-        archive: Archive,
-        genotypes: Genotypes,
-        fitness: Fitness,
-        rollout: Rollout,
-        *,
-        key: Key,
-    ) -> PyTree:
-        """The state after seeing how the offspring fared (``archive`` already holds them)."""
+    def tell(self, state: PyTree, archive: Archive, evaluation: Evaluation, *, key: Key) -> PyTree:
+        """The state after seeing how its offspring fared (``archive`` already holds them)."""
         ...

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveInt, model_validator
 
 from ..config import ArchiveConfig
@@ -15,17 +15,27 @@ from ._base import AbstractTessellatedArchive, empty_storage
 
 
 class CVTArchive(AbstractTessellatedArchive):
-    """A descriptor's niche is its nearest centroid (CVT-MAP-Elites)."""
+    """A descriptor's niche is its nearest centroid (CVT-MAP-Elites).
+
+    ``genotype_example`` is one unbatched genotype and ``extras_example`` one
+    elite's extras (``None``: nothing stored beside the genotypes).
+    """
 
     centroids: Float[Array, "niche descriptor"]
     fitness: Float[Array, " niche"]
     descriptors: Float[Array, "niche descriptor"]
     genotypes: Genotypes
+    extras: PyTree
 
-    def __init__(self, centroids: Float[Array, "niche descriptor"], genotype_example: Genotypes):
+    def __init__(
+        self,
+        centroids: Float[Array, "niche descriptor"],
+        genotype_example: Genotypes,
+        extras_example: PyTree = None,
+    ):
         self.centroids = centroids
-        self.fitness, self.descriptors, self.genotypes = empty_storage(
-            centroids.shape[0], centroids.shape[1], genotype_example
+        self.fitness, self.descriptors, self.genotypes, self.extras = empty_storage(
+            centroids.shape[0], centroids.shape[1], genotype_example, extras_example
         )
 
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
@@ -40,9 +50,10 @@ class CVTArchiveConfig(ArchiveConfig):
     """``centroids`` niches from a generator.
 
     ``kmeans``: Lloyd's k-means over ``samples`` uniform points of the
-    descriptor's box (CVT-MAP-Elites); ``dirichlet``: Dirichlet(``alpha``)
-    samples on the simplex (for occupancy descriptors); ``auto`` picks
-    ``dirichlet`` for simplex descriptors and ``kmeans`` otherwise.
+    descriptor space's bounding box (CVT-MAP-Elites); ``dirichlet``:
+    Dirichlet(``alpha``) samples on the simplex (for occupancy descriptors);
+    ``auto``: what the descriptor's space draws (`AbstractSpace.cvt_centroids`:
+    ``dirichlet`` on the simplex, ``kmeans`` in a box).
     """
 
     name: Literal["cvt"] = "cvt"
@@ -59,15 +70,18 @@ class CVTArchiveConfig(ArchiveConfig):
             )
         return self
 
-    def build(self, descriptor: Descriptor, genotype_example: Genotypes, *, key: Key) -> CVTArchive:
+    def build(
+        self, descriptor: Descriptor, genotype_example: Genotypes, extras_example: PyTree, *, key: Key
+    ) -> CVTArchive:
         """An empty CVT archive whose centroids come from the chosen generator."""
-        generator = self.generator
-        if generator == "auto":
-            generator = "dirichlet" if descriptor.space == "simplex" else "kmeans"
-        if generator == "dirichlet":
-            centroids = dirichlet_centroids(self.centroids, descriptor.size, key=key, alpha=self.alpha)
-        else:
-            centroids = kmeans_centroids(
-                self.centroids, descriptor.lower, descriptor.upper, key=key, samples=self.samples
+        space, name = descriptor.space, type(descriptor).__name__
+        if self.generator == "auto":
+            centroids = space.cvt_centroids(
+                self.centroids, key=key, samples=self.samples, alpha=self.alpha, descriptor=name
             )
-        return CVTArchive(centroids, genotype_example)
+        elif self.generator == "dirichlet":
+            centroids = dirichlet_centroids(self.centroids, space.size, key=key, alpha=self.alpha)
+        else:
+            lower, upper = space.bounding_box(descriptor=name)
+            centroids = kmeans_centroids(self.centroids, lower, upper, key=key, samples=self.samples)
+        return CVTArchive(centroids, genotype_example, extras_example)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Literal
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -11,6 +11,7 @@ from pydantic import Field, PositiveInt
 
 from ..config import DescriptorConfig
 from ..protocols import Env
+from ..spaces import Box
 from ..types import Bounds, Descriptors, Key, Rollout
 from ._cube import Squash, checked_bounds, to_cube
 from ._fixed import AbstractFixedDescriptor
@@ -29,19 +30,16 @@ class Snapshots(AbstractFixedDescriptor):
     n: int = eqx.field(static=True)
     bounds: tuple[Float[Array, " obs"], Float[Array, " obs"]]
     squash: Squash = eqx.field(static=True)
-    lower: Float[Array, " descriptor"]
-    upper: Float[Array, " descriptor"]
-    space: ClassVar[Literal["box"]] = "box"
+    space: Box
 
     def __init__(self, n: int, bounds: Bounds, squash: Squash = "unbounded"):
         self.n, self.squash = n, squash
         self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
-        self.lower = -jnp.ones(n * len(bounds[0]))
-        self.upper = jnp.ones(n * len(bounds[0]))
+        self.space = Box(-jnp.ones(n * len(bounds[0])), jnp.ones(n * len(bounds[0])))
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
-        # Integer arithmetic: step i ends segment i of n equal parts of the valid steps.
         """Flattened snapshots, one row per policy."""
+        # Integer arithmetic: step i ends segment i of n equal parts of the valid steps.
         segment_ends = rollout.lengths[:, None] * jnp.arange(1, self.n + 1)[None, :] // self.n
         steps = jnp.maximum(segment_ends - 1, 0)
         states = jnp.take_along_axis(rollout.next_observations(), steps[:, :, None], axis=1)
