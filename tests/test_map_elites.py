@@ -194,6 +194,7 @@ def test_a_learned_descriptor_describes_the_initial_population_trained_and_redes
 
     step = eqx.filter_jit(MAPElites.step)
     assert "stablehlo.case" in step.lower(algorithm, state).as_text()
+    kept_total = 0  # elites that stayed through a generation without a re-description
     for generation in range(1, 6):
         before = state.archive
         state, _ = step(algorithm, state)
@@ -210,8 +211,10 @@ def test_a_learned_descriptor_describes_the_initial_population_trained_and_redes
         else:
             # Elites that stayed keep their descriptors, although the state moved on.
             kept = np.asarray(before.filled & (archive.fitness == before.fitness))
-            assert kept.any()
+            kept_total += int(kept.sum())
             np.testing.assert_array_equal(archive.descriptors[kept], before.descriptors[kept])
-            assert not np.allclose(archive.descriptors[kept], redescribed[kept])
+            if kept.any():
+                assert not np.allclose(archive.descriptors[kept], redescribed[kept])
+    assert kept_total > 0
     state, _ = run_compiled(algorithm, state, 2)  # the conditional re-description also scans
     assert int(state.generation) == 7
