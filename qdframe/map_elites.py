@@ -86,7 +86,7 @@ class MAPElites(eqx.Module):
         descriptor_state = state.descriptor_state
         if self.descriptor.learned:
             descriptor_state, changed = self.descriptor.update(
-                descriptor_state, archive, evaluation, key=update_key
+                descriptor_state, archive, evaluation, generation=state.generation + 1, key=update_key
             )
             archive = jax.lax.cond(
                 changed, lambda a, s: self.redescribe(a, s), lambda a, _: a, archive, descriptor_state

@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import ClassVar, Protocol, runtime_checkable
 
 from brax.envs.base import State
-from jaxtyping import Array, Bool, Float, PyTree
+from jaxtyping import Array, Bool, Float, Int, PyTree
 
 from .spaces import AbstractSpace
 from .types import (
@@ -164,12 +164,21 @@ class Descriptor(Protocol):
         ...
 
     def update(
-        self, state: PyTree, archive: Archive, evaluation: Evaluation, *, key: Key
+        self,
+        state: PyTree,
+        archive: Archive,
+        evaluation: Evaluation,
+        *,
+        generation: Int[Array, ""],
+        key: Key,
     ) -> tuple[PyTree, Bool[Array, ""]]:
         """The state after a generation, and whether it changed (then the archive is re-described).
 
         ``archive`` already holds the generation's offspring (its ``extras`` are the
-        elites' features); ``evaluation`` says how they fared.
+        elites' features); ``evaluation`` says how they fared. ``generation`` counts
+        from 1 and is the same for every seed of a vmapped run, so a schedule
+        decided from it alone (AURORA's trainings) stays a real branch, not a
+        computation every seed does every generation.
         """
         ...
 

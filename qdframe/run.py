@@ -20,6 +20,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Int
 from tqdm.auto import tqdm
 
 from .archive_io import save_archive
@@ -43,6 +44,13 @@ METRIC_COLUMNS = (
     "rejected",
     "seconds",
 )
+"""The columns of every run's ``metrics.csv``; an archive's further metrics follow them (`metric_columns`)."""
+
+
+def metric_columns(archive: Archive) -> tuple[str, ...]:
+    """`METRIC_COLUMNS`, then any further metrics ``archive`` reports (AURORA's threshold)."""
+    reported = jax.eval_shape(lambda: archive.metrics(0.0))
+    return METRIC_COLUMNS + tuple(sorted(set(reported) - set(METRIC_COLUMNS)))
 
 
 @dataclass(frozen=True)
@@ -139,8 +147,18 @@ def _free_memory_bytes() -> int:
 
 @eqx.filter_jit(donate="all-except-first")
 def run_vmapped(algorithms: MAPElites, states: QDState, generations: int):
-    """`MAPElites.run` vmapped over a leading seed axis of ``algorithms`` and ``states`` (donated)."""
-    return eqx.filter_vmap(lambda algorithm, state: algorithm.run(state, generations))(algorithms, states)
+    """`MAPElites.run` vmapped over a leading seed axis of ``algorithms`` and ``states`` (donated).
+
+    Seeds run side by side are always at the same generation, so the counter
+    enters the vmapped program once, unbatched: a branch taken on it alone (a
+    learned descriptor's training schedule) stays a branch instead of becoming
+    a computation of both sides for every seed.
+    """
+
+    def run(algorithm: MAPElites, state: QDState, generation: Int[Array, ""]) -> tuple[QDState, dict]:
+        return algorithm.run(eqx.tree_at(lambda s: s.generation, state, generation), generations)
+
+    return eqx.filter_vmap(run, in_axes=(0, 0, None))(algorithms, states, states.generation[0])
 
 
 def stack_trees(trees: list) -> object:
@@ -188,8 +206,9 @@ def run_together(
     assemblies = [experiment.build(env) for experiment in experiments]
     states = [assembly.state for assembly in assemblies]
     history: list[dict[str, np.ndarray]] = [{} for _ in experiments]
+    columns = metric_columns(states[0].archive)
     if resume:
-        states, history = _resume(experiments, states)
+        states, history = _resume(experiments, states, columns)
     done = int(states[0].generation)
     if len(assemblies) == 1:
         algorithm, state = assemblies[0].algorithm, states[0]
@@ -198,9 +217,7 @@ def run_together(
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
         state = shard_seeds(stack_trees(states), len(assemblies))
         advance = run_vmapped
-    writers = [
-        _MetricsWriter(experiment, rows) for experiment, rows in zip(experiments, history, strict=True)
-    ]
+    writers = [_MetricsWriter(e, rows, columns) for e, rows in zip(experiments, history, strict=True)]
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
     bar = tqdm(
         total=first.generations,
@@ -223,10 +240,10 @@ def run_together(
         metrics["seconds"] = np.full((len(experiments), chunk), elapsed)
         done += chunk
         for i, (experiment, writer) in enumerate(zip(experiments, writers, strict=True)):
-            rows = {name: metrics[name][i] for name in METRIC_COLUMNS}
+            rows = {name: metrics[name][i] for name in columns}
             history[i] = {
                 name: np.concatenate([history[i][name], rows[name]]) if history[i] else rows[name]
-                for name in METRIC_COLUMNS
+                for name in columns
             }
             writer.append(rows)
             every = experiment.checkpoint_every
@@ -283,18 +300,18 @@ def _claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> N
 
 
 def _resume(
-    experiments: list[Experiment], states: list[QDState]
+    experiments: list[Experiment], states: list[QDState], columns: tuple[str, ...]
 ) -> tuple[list[QDState], list[dict[str, np.ndarray]]]:
     """States and metrics from the newest checkpoint that every run has (fresh ones if none)."""
     fresh: list[dict[str, np.ndarray]] = [{} for _ in experiments]
-    latest = [load_latest(e.output_dir, s, METRIC_COLUMNS) for e, s in zip(experiments, states, strict=True)]
+    latest = [load_latest(e.output_dir, s, columns) for e, s in zip(experiments, states, strict=True)]
     if any(found is None for found in latest):
         warnings.warn("no readable checkpoint for every run: starting from generation 0", stacklevel=3)
         return states, fresh
     generation = min(int(found[0].generation) for found in latest)
     if any(int(found[0].generation) != generation for found in latest):
         latest = [
-            load_latest(e.output_dir, s, METRIC_COLUMNS, at_most=generation)
+            load_latest(e.output_dir, s, columns, at_most=generation)
             for e, s in zip(experiments, states, strict=True)
         ]
         if any(found is None or int(found[0].generation) != generation for found in latest):
@@ -311,20 +328,20 @@ class _MetricsWriter:
     its last checkpoint.
     """
 
-    def __init__(self, experiment: Experiment, rows: dict[str, np.ndarray]):
-        self.file = None
+    def __init__(self, experiment: Experiment, rows: dict[str, np.ndarray], columns: tuple[str, ...]):
+        self.file, self.columns = None, columns
         out = experiment.output_dir
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             (out / "config.json").write_text(experiment.model_dump_json(indent=2))
             self.file = (out / "metrics.csv").open("w", newline="")
             self.writer = csv.writer(self.file)
-            self.writer.writerow(METRIC_COLUMNS)
+            self.writer.writerow(columns)
             self.append(rows)
 
     def append(self, metrics: dict[str, np.ndarray]) -> None:
         if self.file is not None and metrics:
-            self.writer.writerows(zip(*(metrics[column] for column in METRIC_COLUMNS), strict=True))
+            self.writer.writerows(zip(*(metrics[column] for column in self.columns), strict=True))
             self.file.flush()
 
     def close(self) -> None:

@@ -161,9 +161,9 @@ class Recentred(eqx.Module):
     def __call__(self, state, rollout, *, key):
         return self.describe(state, self.features(rollout))
 
-    def update(self, state, archive, evaluation, *, key):
-        generation = state["generation"] + 1.0
+    def update(self, state, archive, evaluation, *, generation, key):
         changed = generation == self.at
+        generation = generation.astype(jnp.float32)
         weight = archive.filled.astype(jnp.float32)[:, None]
         mean = jnp.sum(archive.extras["final"] * weight, axis=0) / jnp.sum(weight)
         return {"centre": jnp.where(changed, mean, state["centre"]), "generation": generation}, changed

@@ -85,7 +85,7 @@ def test_scorer_and_emitter_implement_their_protocols():
 
 def test_unknown_names_list_the_known_ones():
     with pytest.raises(
-        RegistryError, match="known: foot-contact, last-position, occupancy, random, snapshots"
+        RegistryError, match="known: autoencoder, foot-contact, last-position, occupancy, random, snapshots"
     ):
         lookup("descriptors", "nope")
     with pytest.raises(RegistryError, match="unknown component group"):

@@ -6,7 +6,7 @@ from typing import ClassVar
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Bool
+from jaxtyping import Array, Bool, Int
 
 from ..protocols import Archive
 from ..spaces import AbstractSpace
@@ -43,7 +43,7 @@ class AbstractFixedDescriptor(eqx.Module):
         raise TypeError(f"{type(self).__name__} is a fixed descriptor: it keeps no features to describe")
 
     def update(
-        self, state: None, archive: Archive, evaluation: Evaluation, *, key: Key
+        self, state: None, archive: Archive, evaluation: Evaluation, *, generation: Int[Array, ""], key: Key
     ) -> tuple[None, Bool[Array, ""]]:
         """Nothing to learn: the state stays ``None`` and never changes."""
         return None, jnp.zeros((), bool)

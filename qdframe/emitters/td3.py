@@ -30,6 +30,7 @@ from pydantic import Field, PositiveFloat, PositiveInt
 
 from ..config import EmitterConfig
 from ..layers import Init, linear
+from ..optimise import adam_step
 from ..protocols import Archive, Env
 from ..replay import ReplayBuffer, Transitions
 from ..types import Evaluation, Genotypes, Key, Rollout
@@ -134,19 +135,6 @@ class TD3State(eqx.Module):
 def act(policy: PyTree, observations: Float[Array, "n obs"]) -> Float[Array, "n action"]:
     """A policy's actions for a batch of observations."""
     return jax.vmap(policy)(observations)
-
-
-def adam_step(
-    learning_rate: float, gradients: PyTree, moments: PyTree, params: PyTree
-) -> tuple[PyTree, PyTree]:
-    """One Adam step: the new parameters and moments.
-
-    Optax mixes its integer step count with floats, which JAX's strict dtype
-    promotion (on in qdframe's tests) refuses; the standard rules apply here.
-    """
-    with jax.numpy_dtype_promotion("standard"):
-        updates, moments = optax.adam(learning_rate).update(gradients, moments)
-    return optax.apply_updates(params, updates), moments
 
 
 def soft_update(target: PyTree, online: PyTree, tau: float) -> PyTree:
