@@ -148,7 +148,11 @@ def test_mean_position_averages_valid_steps_and_repeats(monkeypatch: pytest.Monk
     np.testing.assert_allclose(values, [[0.25, 0.3], [-1.0, 0.5]], rtol=1e-6)
     archive = CVTArchive(jnp.eye(2), {"w": jnp.zeros(1)})
     state, changed = descriptor.update(
-        state, archive, make_evaluation({}, rollout), generation=jnp.ones((), jnp.int32), key=jax.random.key(3)
+        state,
+        archive,
+        make_evaluation({}, rollout),
+        generation=jnp.ones((), jnp.int32),
+        key=jax.random.key(3),
     )
     assert state is None and not changed
 
