@@ -3,6 +3,7 @@
 from ._base import IMPROVED, NEW_NICHE, NOT_ADDED, AbstractTessellatedArchive
 from .cvt import CVTArchive, CVTArchiveConfig
 from .grid import GridArchive, GridArchiveConfig
+from .unstructured import UnstructuredArchive, UnstructuredArchiveConfig
 
 __all__ = [
     "IMPROVED",
@@ -13,4 +14,6 @@ __all__ = [
     "CVTArchiveConfig",
     "GridArchive",
     "GridArchiveConfig",
+    "UnstructuredArchive",
+    "UnstructuredArchiveConfig",
 ]
