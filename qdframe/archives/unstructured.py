@@ -27,13 +27,17 @@ MIN_THRESHOLD = 1e-6
 def _squared_distances(
     points: Float[Array, "points descriptor"], others: Float[Array, "others descriptor"]
 ) -> Float[Array, "points others"]:
-    """Squared Euclidean distances, computed from the differences.
+    """Squared Euclidean distances as ``|a|^2 + |b|^2 - 2 a.b``, clamped at 0.
 
-    Exact for equal points and symmetric, so that "within ``l``" never hinges on
-    cancellation (as ``|a|^2 + |b|^2 - 2ab`` would near 0). XLA fuses the
-    subtraction into the sum: no ``points x others x descriptor`` array is stored.
+    One matrix product: nothing of size ``points x others x descriptor`` is
+    built, and XLA's CPU reduction over a short minor axis, ten times slower,
+    is avoided. ``HIGHEST`` precision keeps full float32 where a GPU would use
+    TF32. Rounding shifts a distance by about ``eps * |a|^2 / l``, negligible
+    against any useful ``l``; on a dyadic grid (the tests) it is exact.
     """
-    return jnp.sum((points[:, None, :] - others[None, :, :]) ** 2, axis=-1)
+    cross = jnp.matmul(points, others.T, precision=jax.lax.Precision.HIGHEST)
+    norms = jnp.sum(points**2, axis=1)[:, None] + jnp.sum(others**2, axis=1)[None, :]
+    return jnp.maximum(norms - 2.0 * cross, 0.0)
 
 
 def _rank(*keys: Array) -> Int[Array, " n"]:
