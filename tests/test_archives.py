@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from qdframe.archives import IMPROVED, NEW_NICHE, NOT_ADDED, CVTArchive, GridArchive
+from qdframe.archives import IMPROVED, NEW_NICHE, NOT_ADDED, CVTArchive, GridArchive, UnstructuredArchive
 
 CENTROIDS = jnp.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.5, 0.5]])
 GENOTYPE = {"w": jnp.zeros(3)}
@@ -119,6 +119,46 @@ def test_insertion_does_not_depend_on_candidate_order(kind, first, batch, seed):
         start, descriptors[order], fitness[order], genotypes[order]
     )
     assert_same_archive(one, other)
+    np.testing.assert_array_equal(np.asarray(status)[order], permuted_status)
+    np.testing.assert_array_equal(np.asarray(improvement)[order], permuted_improvement)
+
+
+def dyadic_batches(size, *, unique=False):
+    """As `batches`, but descriptors on a 1/64 grid, so that every squared distance is exact."""
+    grid = st.sampled_from(np.arange(65, dtype=np.float32) / 64)
+    return st.tuples(
+        arrays(np.float32, (size, 2), elements=grid),
+        arrays(np.float32, (size,), elements=fitness_values, unique=unique),
+        arrays(np.float32, (size, 3), elements=st.floats(-10, 10, width=32, allow_subnormal=False)),
+    )
+
+
+def stored_rows(archive):
+    """The filled slots as a sorted list of (genotype, descriptor, fitness) rows."""
+    filled = np.asarray(archive.filled)
+    columns = (archive.genotypes["w"], archive.descriptors, archive.fitness[:, None])
+    return sorted(map(tuple, np.concatenate([np.asarray(c)[filled] for c in columns], axis=1).tolist()))
+
+
+@settings(max_examples=60, deadline=None)
+@given(first=dyadic_batches(6), batch=dyadic_batches(10, unique=True), seed=st.integers(0, 2**16))
+def test_unstructured_insertion_does_not_depend_on_candidate_order(first, batch, seed):
+    """Without fitness ties, a permuted batch stores the same elites (as a set: rows are sorted).
+
+    Ties of distance do not matter either: equally novel candidates are ranked
+    by fitness, and the nearest elite and the elites' crowding depend on the
+    archive only. A dyadic grid keeps distances exact, ties included; the
+    capacity (4) is small enough that the full-archive rule runs.
+    """
+    descriptors, fitness, genotypes = batch
+    order = np.random.default_rng(seed).permutation(len(fitness))
+    empty_archive = UnstructuredArchive(4, 2, GENOTYPE, threshold=0.25, control=False)
+    start, _, _ = add(empty_archive, first[0], first[1], first[2])
+    one, status, improvement = add(start, descriptors, fitness, genotypes)
+    other, permuted_status, permuted_improvement = add(
+        start, descriptors[order], fitness[order], genotypes[order]
+    )
+    assert stored_rows(one) == stored_rows(other)
     np.testing.assert_array_equal(np.asarray(status)[order], permuted_status)
     np.testing.assert_array_equal(np.asarray(improvement)[order], permuted_improvement)
 
