@@ -47,7 +47,7 @@ def _rank(*keys: Array) -> Int[Array, " n"]:
 
 
 class UnstructuredArchive(eqx.Module):
-    """Up to ``capacity`` elites, each at least ``threshold`` (``l``) from every other.
+    """Up to ``capacity`` elites, kept ``threshold`` (``l``) apart in descriptor space.
 
     A candidate (Euclidean distances, squared, against the archive before the batch):
 
@@ -66,19 +66,25 @@ class UnstructuredArchive(eqx.Module):
        least novel elites, smallest *crowding* first, if their novelty exceeds
        its crowding (`NEW_NICHE`). An elite's crowding is its distance to the
        nearest elite fitter than it (the lower slot among equals; ``+inf`` for
-       the fittest), so only the weaker member of a close pair can be removed,
-       never the best elite, and the more novel candidate takes its place
-       where the pair was closer than the candidate is to anyone. Elites that
-       rule 4 improves in the same batch are not replaced.
+       the fittest). Why: the archive gives up its most redundant elites, weak
+       ones with a fitter elite close by, and only for candidates that lie
+       farther from every elite than that fitter one does; only the weaker
+       member of a close pair is ever a candidate for removal, and the best
+       elite never is. (Plain nearest-neighbour distance would make both
+       members of a close pair equally removable, the better one included.)
+       Elites that rule 4 improves in the same batch are not replaced.
+       Crowding needs the ``capacity x capacity`` distances on every ``add``.
 
     Admitted candidates are pairwise at least ``l`` apart and from every elite
     they do not replace, so with a fixed ``l`` the elites stay ``l`` apart. The
     improvement (pyribs's, as the tessellated archives report it) is the
     fitness minus that of the nearest elite where it lies within ``l``, the
-    fitness itself otherwise, 0 for invalid candidates. Order matters only
-    through ties: of fitness (rules 2, 4, 5) or of distance (the nearest elite,
-    novelty, crowding); which free slot a candidate takes depends on the
-    others' novelty, never on its index when there are no ties.
+    fitness itself otherwise, 0 for invalid candidates.
+
+    Candidate order matters only through ties of fitness (rules 2 and 4, and
+    equally novel candidates in 5 and 6): ties of distance are broken by slot
+    (the nearest elite, crowding) or by fitness (novelty), so without ties of
+    fitness the result, free-slot positions included, is the same in any order.
 
     Container size control (AURORA): ``additions`` counts calls of ``add``;
     after every ``control_every``-th (when ``control``), with ``error = filled -
@@ -86,12 +92,13 @@ class UnstructuredArchive(eqx.Module):
     least `MIN_THRESHOLD`). Stored elites stay; the new ``l`` applies to later
     candidates and to `redescribe`.
 
-    Where it differs from QDax's unstructured repertoire: batch siblings compete
-    explicitly (rule 2), the full archive removes the weaker of the closest pair
-    (rule 6) rather than an elite chosen by novelty alone, each candidate's
-    status and improvement are reported, and the size control runs inside
-    ``add`` (so any loop gets it) as arithmetic, cheap under ``vmap``, with ``l``
-    kept positive.
+    Where it differs from QDax's unstructured repertoire (not a reference: its
+    0.5.0 insertion is known to be broken): each rule above is stated and
+    tested on its own; batch siblings compete explicitly (rule 2); a full
+    archive uses the crowding rule 6; each candidate's status and improvement
+    are reported as by the other archives; and the size control runs inside
+    ``add``, so that any loop gets it, as arithmetic (cheap under ``vmap``) that
+    keeps the stored elites and ``l`` positive.
 
     Storage as for the tessellated archives: ``fitness`` ``(niche,)`` (``-inf``
     where empty), ``descriptors`` ``(niche, descriptor)``, ``genotypes`` and
