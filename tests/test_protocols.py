@@ -30,7 +30,11 @@ def test_descriptors_implement_the_protocol(name):
 @pytest.mark.parametrize("name", sorted(components("archives")))
 def test_archives_implement_the_protocol(name):
     descriptor = lookup("descriptors", "last-position")().build(ENV, key=KEY)
-    options = {"cvt": {"centroids": 8, "samples": 100}, "grid": {"cells": [3, 3]}}[name]
+    options = {
+        "cvt": {"centroids": 8, "samples": 100},
+        "grid": {"cells": [3, 3]},
+        "unstructured": {"capacity": 8},
+    }[name]
     archive = lookup("archives", name)(**options).build(descriptor, {"w": jnp.zeros(2)}, {}, key=KEY)
     assert isinstance(archive, Archive)
     assert not archive.filled.any()
