@@ -31,6 +31,12 @@ TINY = {
     "checkpoint_keep": 3,
 }
 
+TINY_AURORA = TINY | {
+    "descriptor": {"name": "autoencoder", "epochs": 3, "late_epochs": 1, "late_after": 100, "batch_size": 8},
+    "archive": {"name": "unstructured", "capacity": 32, "control_every": 2},
+}
+"""AURORA: the encoder, its optimiser and the archive's threshold are part of the state too."""
+
 
 def metrics_without_time(out):
     with (out / "metrics.csv").open() as file:
@@ -90,10 +96,11 @@ def test_a_truncated_newest_checkpoint_is_skipped_and_the_run_resumes_from_the_o
 
 
 @pytest.mark.slow
-def test_a_run_killed_mid_way_resumes_to_the_very_same_result(tmp_path):
+@pytest.mark.parametrize("tiny", [TINY, TINY_AURORA], ids=["last-position", "aurora"])
+def test_a_run_killed_mid_way_resumes_to_the_very_same_result(tmp_path, tiny):
     """The later runs load the first run's compiled programs, which must change nothing."""
     config = tmp_path / "config.yaml"
-    config.write_text(yaml.safe_dump(TINY | {"generations": 400, "checkpoint_every": 4, "log_every": 2}))
+    config.write_text(yaml.safe_dump(tiny | {"generations": 400, "checkpoint_every": 4, "log_every": 2}))
     cache = tmp_path / "compiled"
 
     def command(out, *extra):

@@ -15,6 +15,13 @@ SMALL = {
     "pointmaze-custom": ["archive.centroids=32", "archive.samples=1000"],
     "pointmaze-snapshots": ["descriptor.n=3", "archive.centroids=32", "archive.samples=1000"],
     "pointmaze-random": ["archive.cells=[32]"],
+    "pointmaze-aurora": [
+        "archive.capacity=32",
+        *(
+            f"descriptor.{option}"
+            for option in ("epochs=2", "late_epochs=1", "steps_per_epoch=2", "batch_size=8")
+        ),
+    ],
 }
 SMALL_TD3 = [
     "emitter.td3.critic_training_steps=4",
@@ -28,7 +35,7 @@ SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for
 def test_presets_cover_every_task_and_descriptor_and_validate():
     assert [name for name in preset_names() if name.startswith("pointmaze-")] == sorted(SMALL)
     for task in ("walker2d", "ant-trap", "ant-maze"):
-        for method in ("occupancy", "custom", "snapshots", "random", "smoke"):
+        for method in ("occupancy", "custom", "snapshots", "random", "aurora", "smoke"):
             assert f"{task}-{method}" in preset_names()
     assert "ant-maze-nojump-smoke" in preset_names()
     for name in preset_names():
@@ -94,6 +101,8 @@ def test_each_preset_runs_end_to_end_and_writes_its_results(preset, tmp_path, ca
     assert "best fitness" in capsys.readouterr().out
     with (tmp_path / "metrics.csv").open() as handle:
         rows = list(csv.DictReader(handle))
+    # An unstructured archive (AURORA) also logs its distance threshold and its size.
+    further = ["archive_size", "threshold"] if preset.endswith("aurora") else []
     assert list(rows[0]) == [
         "generation",
         "max_fitness",
@@ -102,6 +111,7 @@ def test_each_preset_runs_end_to_end_and_writes_its_results(preset, tmp_path, ca
         "coverage",
         "rejected",
         "seconds",
+        *further,
     ]
     assert [int(row["generation"]) for row in rows] == [1, 2, 3, 4]
     assert all(float(row["seconds"]) > 0 for row in rows)
