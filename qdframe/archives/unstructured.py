@@ -297,6 +297,9 @@ class UnstructuredArchive(eqx.Module):
                 jax.tree.map(jnp.zeros_like, self.extras),
             ),
         )
+        # Without the barrier XLA constant-folds the empty archive's capacity x capacity
+        # crowding at compile time (seconds, and an alarm on stderr).
+        emptied = jax.lax.optimization_barrier(emptied)
         return emptied._insert(self.genotypes, descriptors, self.fitness, self.extras)[0]
 
     def sample(self, n: int, *, key: Key) -> Genotypes:
