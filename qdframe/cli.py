@@ -131,7 +131,9 @@ def _run(experiments: dict, arguments: argparse.Namespace, seeds: list[int] | No
     if seeds is None and len(experiments) == 1:
         [experiment] = experiments.values()
         result = experiment.run(**options)
-        print(f"best fitness {result.best_fitness:.2f}, coverage {100 * result.metrics['coverage'][-1]:.1f}%")
+        coverage = float(result.metrics["coverage"][-1])  # NaN for an algorithm without an archive
+        shown = f", coverage {100 * coverage:.1f}%" if coverage == coverage else ""
+        print(f"best fitness {result.best_fitness:.2f}{shown}")
         solved = result.solved_generation
         print(f"solved at generation {solved}" if solved is not None else "not solved")
         print(f"results in {result.output_dir}")

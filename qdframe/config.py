@@ -10,13 +10,17 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Callable
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from jaxtyping import PyTree
 from pydantic import BaseModel, ConfigDict
 
 from .protocols import Archive, Descriptor, Emitter, Env, Scorer
 from .types import Genotypes, Key
+
+if TYPE_CHECKING:
+    from .experiment import Experiment
+    from .run import RunResult
 
 
 class ComponentConfig(BaseModel):
@@ -93,6 +97,30 @@ class EmitterConfig(ComponentConfig):
         """Make the emitter for ``env``, proposing ``batch_size`` offspring per generation."""
 
 
+class AlgorithmConfig(ComponentConfig):
+    """Configures what an experiment runs; registered under ``qdframe.algorithms``.
+
+    ``unused`` names the `Experiment` fields the algorithm ignores: setting one is
+    refused at validation (PPO has no descriptor, archive or emitter).
+    """
+
+    group: ClassVar[str] = "algorithms"
+    unused: ClassVar[tuple[str, ...]] = ()
+
+    @abc.abstractmethod
+    def run(
+        self,
+        experiment: Experiment,
+        seeds: list[int] | None,
+        *,
+        parallel: int | None,
+        progress: bool,
+        resume: bool,
+        overwrite: bool,
+    ) -> list[RunResult]:
+        """Run ``experiment`` once (``seeds`` ``None``) or once per seed, writing to its ``output_dir``."""
+
+
 CONFIG_BASES: dict[str, type[ComponentConfig]] = {
     base.group: base
     for base in (
@@ -102,6 +130,7 @@ CONFIG_BASES: dict[str, type[ComponentConfig]] = {
         DescriptorConfig,
         ArchiveConfig,
         EmitterConfig,
+        AlgorithmConfig,
     )
 }
 """The entry-point group suffix of each protocol and the base its configs derive from."""

@@ -22,6 +22,7 @@ from pydantic import (
     NonNegativeInt,
     PositiveInt,
     field_validator,
+    model_validator,
 )
 
 from .map_elites import MAPElites, QDState
@@ -49,7 +50,7 @@ class Assembly(eqx.Module):
 
 
 class Experiment(BaseModel):
-    """A whole MAP-Elites run: components by name, sizes, seed and output.
+    """A whole run: the algorithm (MAP-Elites by default) and its components by name, sizes, seed and output.
 
     Validation happens at construction (``Experiment.model_validate(dict)`` or
     `from_file`), before anything is compiled; errors name the field's path
@@ -58,6 +59,7 @@ class Experiment(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
+    algorithm: _choice("algorithms", "map-elites")
     env: _choice("envs", "point-maze")
     scorer: _choice("scorers", "rollout")
     descriptor: _choice("descriptors", "occupancy")
@@ -84,6 +86,17 @@ class Experiment(BaseModel):
             raise ValueError(f"must be a multiple of log_every ({log_every}), got {every}")
         return every
 
+    @model_validator(mode="after")
+    def _only_fields_the_algorithm_uses(self) -> Experiment:
+        ignored = type(self.algorithm).unused
+        unused = sorted(set(ignored) & self.model_fields_set)
+        if unused:
+            raise ValueError(
+                f"{', '.join(unused)}: not used by the {self.algorithm.name} algorithm; remove "
+                f"{'it' if len(unused) == 1 else 'them'} (it ignores {', '.join(ignored)})"
+            )
+        return self
+
     @classmethod
     def from_file(cls, path: str | Path) -> Experiment:
         """Load and validate a YAML or JSON file."""
@@ -95,7 +108,12 @@ class Experiment(BaseModel):
         ``env``, if given, is this experiment's env already built: runs that
         differ only in seed share it, and so share their compiled programs (a
         Brax task is a static part of every program and compares by identity).
+        Only a MAP-Elites experiment assembles this way.
         """
+        if self.algorithm.name != "map-elites":
+            raise ValueError(
+                f"build assembles MAP-Elites; a {self.algorithm.name} experiment runs with run()"
+            )
         keys = dict(
             zip(
                 ("start", "descriptor", "archive", "population", "run"),
@@ -128,9 +146,9 @@ class Experiment(BaseModel):
         ``resume`` continues from the newest readable checkpoint in ``output_dir``;
         ``overwrite`` replaces an ``output_dir`` that holds a different run.
         """
-        from .run import run_experiment
-
-        return run_experiment(self, progress=progress, resume=resume, overwrite=overwrite)
+        return self.algorithm.run(
+            self, None, parallel=None, progress=progress, resume=resume, overwrite=overwrite
+        )[0]
 
     def run_seeds(
         self,
@@ -145,9 +163,7 @@ class Experiment(BaseModel):
 
         Seed ``k`` writes to ``output_dir/seed<k>``; ``resume`` and ``overwrite`` as in `run`.
         """
-        from .run import run_seeds
-
-        return run_seeds(
+        return self.algorithm.run(
             self, seeds, parallel=parallel, progress=progress, resume=resume, overwrite=overwrite
         )
 

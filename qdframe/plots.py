@@ -25,6 +25,10 @@ def plot_progress(metrics: Mapping[str, np.ndarray], solved_threshold: float, pa
     best.legend(loc="lower right")
     coverage.plot(generation, 100 * metrics["coverage"], color="tab:orange")
     coverage.set(xlabel="generation", ylabel="coverage (%)", title="Archive coverage")
+    if not np.any(np.isfinite(metrics["coverage"])):
+        coverage.text(
+            0.5, 0.5, "no archive (not a QD run)", ha="center", va="center", transform=coverage.transAxes
+        )
     for axes in (best, coverage):
         axes.grid(alpha=0.3)
     figure.savefig(path, dpi=120)

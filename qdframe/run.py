@@ -20,7 +20,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Int
+from jaxtyping import Array, Int, PyTree
 from tqdm.auto import tqdm
 
 from .archive_io import save_archive
@@ -55,9 +55,13 @@ def metric_columns(archive: Archive) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class RunResult:
-    """The final state of a run and one row of metrics per generation."""
+    """The final state of a run and one row of metrics per generation.
 
-    state: QDState
+    ``state`` is MAP-Elites' `QDState`, or the algorithm's own final state (PPO's
+    network parameters).
+    """
+
+    state: PyTree
     metrics: dict[str, np.ndarray]
     solved_threshold: float
     output_dir: Path | None
@@ -172,7 +176,15 @@ def _index(tree: object, i: int) -> object:
     return jax.tree.map(lambda leaf: leaf[i], tree)
 
 
-RUN_FILES = ("config.json", "metrics.csv", "archive.npz", "progress.png", "arena.png", "archive.png")
+RUN_FILES = (
+    "config.json",
+    "metrics.csv",
+    "archive.npz",
+    "policy.npz",
+    "progress.png",
+    "arena.png",
+    "archive.png",
+)
 """What a run writes into its output directory (besides ``checkpoints/``); ``overwrite`` removes them."""
 
 
@@ -201,7 +213,7 @@ def run_together(
     start = time.perf_counter()
     first = experiments[0]
     for experiment in experiments:
-        _claim_output(experiment, resume=resume, overwrite=overwrite)
+        claim_output(experiment, resume=resume, overwrite=overwrite)
     env = first.env.build() if env is None else env
     assemblies = [experiment.build(env) for experiment in experiments]
     states = [assembly.state for assembly in assemblies]
@@ -217,7 +229,7 @@ def run_together(
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
         state = shard_seeds(stack_trees(states), len(assemblies))
         advance = run_vmapped
-    writers = [_MetricsWriter(e, rows, columns) for e, rows in zip(experiments, history, strict=True)]
+    writers = [MetricsWriter(e, rows, columns) for e, rows in zip(experiments, history, strict=True)]
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
     bar = tqdm(
         total=first.generations,
@@ -274,7 +286,7 @@ def run_together(
     return results
 
 
-def _claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> None:
+def claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> None:
     """Refuse an output directory holding another run (or a resumable one) unless told what to do."""
     out = experiment.output_dir
     if out is None or not (out / "config.json").exists():
@@ -320,7 +332,7 @@ def _resume(
     return [found[0] for found in latest], [found[1] for found in latest]
 
 
-class _MetricsWriter:
+class MetricsWriter:
     """Writes ``config.json`` at once and ``metrics.csv`` chunk by chunk (nothing if no output dir).
 
     ``rows`` are the metrics of generations already run (from a checkpoint);
@@ -339,7 +351,8 @@ class _MetricsWriter:
             self.writer.writerow(columns)
             self.append(rows)
 
-    def append(self, metrics: dict[str, np.ndarray]) -> None:
+    def append(self, metrics: dict[str, np.ndarray | list]) -> None:
+        """Rows of ``metrics`` (one sequence per column; ``None`` writes an empty cell), flushed."""
         if self.file is not None and metrics:
             self.writer.writerows(zip(*(metrics[column] for column in self.columns), strict=True))
             self.file.flush()

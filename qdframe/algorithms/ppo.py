@@ -1,0 +1,254 @@
+"""Brax's PPO, the paper's baseline: the same tasks, the same transition budget, the same outputs.
+
+PPO learns from the task's per-step reward with ``brax.training.agents.ppo``
+(not a copy of it). What qdframe adds is the comparison: the budget of a QD run
+of ``generations`` generations of ``batch_size`` episodes, and the task's
+fitness of the deterministic policy, scored from the same start state as the
+QD run's elites, logged in the same ``metrics.csv`` columns.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar, Literal
+
+import equinox as eqx
+import jax
+import numpy as np
+from jaxtyping import Array, Float, PyTree
+from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
+from tqdm.auto import tqdm
+
+from ..config import AlgorithmConfig
+from ._brax_compat import brax_numpy, replicated_shim
+
+if TYPE_CHECKING:
+    from ..experiment import Experiment
+    from ..protocols import Env, Scorer
+    from ..run import RunResult
+
+COLUMNS_ADDED = ("fitness", "transitions")
+"""PPO's columns after the QD ones: this evaluation's fitness and the transitions trained on so far."""
+
+
+@dataclass(frozen=True)
+class Budget:
+    """PPO's share of a QD run's budget: ``steps`` training steps of ``per_step`` transitions.
+
+    ``transitions`` is the QD run's ``(1 + generations) x batch x episode length``
+    (the initial population and every generation); the training runs the fewest
+    whole steps that reach it, so at most one PPO batch (``per_step``) more. The
+    policy is evaluated every ``steps_per_evaluation`` steps: the most steps that
+    stay within one QD generation's transitions and divide ``steps`` (every step,
+    where one step is already longer than a generation).
+    """
+
+    transitions: int
+    per_generation: int
+    per_step: int
+    steps: int
+    steps_per_evaluation: int
+
+    @property
+    def total(self) -> int:
+        """Transitions PPO trains on."""
+        return self.steps * self.per_step
+
+    @property
+    def evaluations(self) -> int:
+        """Evaluations after the initial one."""
+        return self.steps // self.steps_per_evaluation
+
+
+def plan_budget(generations: int, batch_size: int, episode_length: int, per_step: int) -> Budget:
+    """The `Budget` of a QD run of ``generations`` generations of ``batch_size`` episodes."""
+    per_generation = batch_size * episode_length
+    transitions = (1 + generations) * per_generation
+    steps = math.ceil(transitions / per_step)
+    most = max(1, per_generation // per_step)
+    every = max(k for k in range(1, most + 1) if steps % k == 0)
+    return Budget(transitions, per_generation, per_step, steps, every)
+
+
+class BraxPolicy(eqx.Module):
+    """A trained Brax policy as a qdframe genotype: deterministic actions from its parameters."""
+
+    params: PyTree
+    make_policy: Callable = eqx.field(static=True)
+
+    def __call__(self, observation: Float[Array, " obs"]) -> Float[Array, " action"]:
+        """The policy's mode for ``observation`` (no exploration noise)."""
+        action, _ = self.make_policy(self.params, deterministic=True)(observation, jax.random.key(0))
+        return action
+
+
+class PPOConfig(AlgorithmConfig):
+    """Brax's PPO on the task's reward, on the budget of ``generations`` QD generations.
+
+    Defaults suit Point-Maze (see the presets for the ant's and the walker's).
+    The options are ``brax.training.agents.ppo.train``'s, named as there except
+    ``minibatch_size`` (its ``batch_size``); one training step is
+    ``minibatch_size x num_minibatches x unroll_length`` transitions.
+    """
+
+    name: Literal["ppo"] = "ppo"
+    unused: ClassVar[tuple[str, ...]] = ("descriptor", "archive", "emitter", "policy", "checkpoint_every")
+
+    num_envs: PositiveInt = Field(default=256, description="environments stepped in parallel")
+    minibatch_size: PositiveInt = Field(default=128, description="Brax's batch_size: rollouts per minibatch")
+    unroll_length: PositiveInt = Field(default=20, description="steps per rollout segment")
+    num_minibatches: PositiveInt = 8
+    num_updates_per_batch: PositiveInt = Field(default=4, description="passes over each batch")
+    learning_rate: PositiveFloat = 3e-4
+    entropy_cost: NonNegativeFloat = 1e-2
+    discounting: float = Field(default=0.97, gt=0.0, le=1.0)
+    reward_scaling: PositiveFloat = 1.0
+    normalize_observations: bool = True
+    policy_hidden: tuple[PositiveInt, ...] = Field(default=(32, 32, 32, 32), description="Brax's default")
+    value_hidden: tuple[PositiveInt, ...] = Field(default=(256,) * 5, description="Brax's default")
+    devices: PositiveInt = Field(default=1, description="local devices PPO trains on (Brax's pmap)")
+
+    @model_validator(mode="after")
+    def _batches_split_over_environments(self) -> PPOConfig:
+        if (self.minibatch_size * self.num_minibatches) % self.num_envs:
+            raise ValueError(
+                f"minibatch_size x num_minibatches ({self.minibatch_size} x {self.num_minibatches}) must be "
+                f"a multiple of num_envs ({self.num_envs})"
+            )
+        return self
+
+    @property
+    def per_step(self) -> int:
+        """Transitions of one training step."""
+        return self.minibatch_size * self.num_minibatches * self.unroll_length
+
+    def run(
+        self,
+        experiment: Experiment,
+        seeds: list[int] | None,
+        *,
+        parallel: int | None,
+        progress: bool,
+        resume: bool,
+        overwrite: bool,
+    ) -> list[RunResult]:
+        """One PPO run per seed, one after another (Brax's trainer is not vmapped)."""
+        if resume:
+            raise ValueError("ppo runs keep no checkpoints, so --resume cannot continue one; rerun it")
+        env = experiment.env.build()
+        if seeds is None:
+            return [self._run(experiment, env, progress=progress, overwrite=overwrite)]
+        return [
+            self._run(
+                experiment.model_copy(
+                    update={
+                        "seed": seed,
+                        "output_dir": None
+                        if experiment.output_dir is None
+                        else experiment.output_dir / f"seed{seed}",
+                    }
+                ),
+                env,
+                progress=progress,
+                overwrite=overwrite,
+            )
+            for seed in seeds
+        ]
+
+    def _run(self, experiment: Experiment, env: Env, *, progress: bool, overwrite: bool) -> RunResult:
+        from brax.training.agents.ppo import networks, train
+
+        from ..run import METRIC_COLUMNS, MetricsWriter, RunResult, claim_output
+
+        claim_output(experiment, resume=False, overwrite=overwrite)
+        start = time.perf_counter()
+        budget = plan_budget(experiment.generations, experiment.batch_size, env.episode_length, self.per_step)
+        # The scorer's start state from the same key as a QD run of this seed (`Experiment.build`).
+        scorer = experiment.scorer.build(env, key=jax.random.split(jax.random.key(experiment.seed), 5)[0])
+        columns = METRIC_COLUMNS + COLUMNS_ADDED
+        writer = MetricsWriter(experiment, {}, columns)
+        rows: dict[str, list] = {column: [] for column in columns}
+        best: dict = {"fitness": -np.inf, "policy": None}
+        bar = tqdm(
+            total=experiment.generations, disable=not progress, unit="gen", dynamic_ncols=True, desc="ppo"
+        )
+
+        def evaluate(step: int, make_policy: Callable, params: PyTree) -> None:
+            policy = BraxPolicy(params, make_policy)
+            fitness = float(_score(scorer, policy)[0][0])
+            if fitness > best["fitness"]:
+                best.update(fitness=fitness, policy=policy)
+            row = dict.fromkeys(columns)
+            row |= {
+                "generation": step / budget.per_generation,
+                "max_fitness": best["fitness"],
+                "seconds": time.perf_counter() - start,
+                "fitness": fitness,
+                "transitions": step,
+            }
+            for column in columns:
+                rows[column].append(row[column])
+            writer.append({column: [row[column]] for column in columns})
+            bar.update(min(row["generation"], experiment.generations) - bar.n)
+            bar.set_postfix(best=f"{best['fitness']:.2f}")
+
+        with replicated_shim(), brax_numpy():
+            _, params, _ = train.train(
+                environment=env,
+                num_timesteps=budget.total,
+                episode_length=env.episode_length,
+                num_envs=self.num_envs,
+                batch_size=self.minibatch_size,
+                unroll_length=self.unroll_length,
+                num_minibatches=self.num_minibatches,
+                num_updates_per_batch=self.num_updates_per_batch,
+                learning_rate=self.learning_rate,
+                entropy_cost=self.entropy_cost,
+                discounting=self.discounting,
+                reward_scaling=self.reward_scaling,
+                normalize_observations=self.normalize_observations,
+                network_factory=functools.partial(
+                    networks.make_ppo_networks,
+                    policy_hidden_layer_sizes=self.policy_hidden,
+                    value_hidden_layer_sizes=self.value_hidden,
+                ),
+                seed=experiment.seed,
+                num_evals=budget.evaluations + 1,
+                run_evals=False,
+                policy_params_fn=evaluate,
+                max_devices_per_host=self.devices,
+            )
+        bar.close()
+        writer.close()
+        history = {column: np.asarray(values, dtype=float) for column, values in rows.items()}
+        if experiment.output_dir is not None:
+            _write_results(experiment.output_dir, env, scorer, best["policy"], params, history)
+        return RunResult(
+            state=params,
+            metrics=history,
+            solved_threshold=env.solved_threshold,
+            output_dir=experiment.output_dir,
+        )
+
+
+@eqx.filter_jit
+def _score(scorer: Scorer, policy: BraxPolicy) -> tuple:
+    """``scorer`` on the one policy: its fitness (shape ``(1,)``) and `Rollout`."""
+    return scorer(jax.tree.map(lambda leaf: leaf[None], policy), key=jax.random.key(0))
+
+
+def _write_results(out, env: Env, scorer: Scorer, best: BraxPolicy, params: PyTree, history: dict) -> None:
+    """``policy.npz`` (final parameters), ``progress.png``, and ``arena.png`` with the best policy's path."""
+    from ..archive_io import save_tree
+    from ..plots import plot_arena, plot_progress
+
+    save_tree(out / "policy.npz", params)
+    plot_progress(history, env.solved_threshold, out / "progress.png")
+    if env.layout is not None and "position" in env.rollout_extras:
+        rollout = _score(scorer, best)[1]
+        path = np.asarray(rollout.extras["position"][0])[np.asarray(rollout.mask[0])]
+        plot_arena(env.layout, [path], 0, out / "arena.png", title="PPO", best_label="best PPO policy")
