@@ -127,12 +127,12 @@ def test_ppo_runs_from_the_command_line_on_the_budget_and_writes_what_a_qd_run_w
 
 
 @pytest.mark.slow
-def test_ppo_on_point_maze_improves_on_its_first_evaluation():
-    experiment = Experiment.model_validate(load_raw("pointmaze-ppo") | {"generations": 3})
-    result = experiment.run(progress=False)
-    fitness = result.metrics["fitness"]
-    assert result.best_fitness > fitness[0], fitness
-    assert result.metrics["transitions"][-1] == plan_budget(3, 128, 200, 128 * 8 * 20).total
+def test_ppo_on_point_maze_from_the_command_line_improves_on_its_first_evaluation(tmp_path):
+    assert main(["run", "pointmaze-ppo", "--set", "generations=3", "--out", str(tmp_path), "--quiet"]) == 0
+    rows = read_rows(tmp_path / "metrics.csv")
+    fitness = [float(row["fitness"]) for row in rows]
+    assert float(rows[-1]["max_fitness"]) > fitness[0], fitness
+    assert int(rows[-1]["transitions"]) == plan_budget(3, 128, 200, 128 * 8 * 20).total
 
 
 def test_ppo_refuses_to_resume():
