@@ -96,7 +96,15 @@ class PPOConfig(AlgorithmConfig):
     """
 
     name: Literal["ppo"] = "ppo"
-    unused: ClassVar[tuple[str, ...]] = ("descriptor", "archive", "emitter", "policy", "checkpoint_every")
+    unused: ClassVar[tuple[str, ...]] = (
+        "descriptor",
+        "archive",
+        "emitter",
+        "policy",
+        "log_every",
+        "checkpoint_every",
+        "checkpoint_keep",
+    )
 
     num_envs: PositiveInt = Field(default=256, description="environments stepped in parallel")
     minibatch_size: PositiveInt = Field(default=128, description="Brax's batch_size: rollouts per minibatch")

@@ -4,4 +4,3 @@ env: {name: point-maze}
 algorithm: {name: ppo}
 batch_size: 128
 generations: 1000
-log_every: 20

@@ -4,4 +4,3 @@ env: {name: walker2d}
 algorithm: {name: ppo, num_envs: 2048, minibatch_size: 1024, unroll_length: 5, num_minibatches: 32, num_updates_per_batch: 4, discounting: 0.97, learning_rate: 0.0003, entropy_cost: 0.01, reward_scaling: 5, normalize_observations: true}
 batch_size: 128
 generations: 1000
-log_every: 10
