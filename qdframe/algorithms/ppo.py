@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar, Literal
 
 import equinox as eqx
@@ -249,7 +250,9 @@ def _score(scorer: Scorer, policy: BraxPolicy) -> tuple:
     return scorer(jax.tree.map(lambda leaf: leaf[None], policy), key=jax.random.key(0))
 
 
-def _write_results(out, env: Env, scorer: Scorer, best: BraxPolicy, params: PyTree, history: dict) -> None:
+def _write_results(
+    out: Path, env: Env, scorer: Scorer, best: BraxPolicy, params: PyTree, history: dict
+) -> None:
     """``policy.npz`` (final parameters), ``progress.png``, and ``arena.png`` with the best policy's path."""
     from ..archive_io import save_tree
     from ..plots import plot_arena, plot_progress
