@@ -14,11 +14,15 @@ import os
 import warnings
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .archive_io import ArchiveFileError, load_tree, save_tree
 from .map_elites import QDState
+
+if TYPE_CHECKING:
+    from .experiment import Experiment
 
 DIRECTORY = "checkpoints"
 METRIC_PREFIX = "metrics/"
@@ -69,3 +73,24 @@ def load_latest(
             continue
         return state, {name.removeprefix(METRIC_PREFIX): value for name, value in extras.items()}
     return None
+
+
+def resume_runs(
+    experiments: list[Experiment], states: list[QDState], columns: tuple[str, ...]
+) -> tuple[list[QDState], list[dict[str, np.ndarray]]]:
+    """States and metrics from the newest checkpoint that every run has (fresh ones if none)."""
+    fresh: list[dict[str, np.ndarray]] = [{} for _ in experiments]
+    latest = [load_latest(e.output_dir, s, columns) for e, s in zip(experiments, states, strict=True)]
+    if any(found is None for found in latest):
+        warnings.warn("no readable checkpoint for every run: starting from generation 0", stacklevel=3)
+        return states, fresh
+    generation = min(int(found[0].generation) for found in latest)
+    if any(int(found[0].generation) != generation for found in latest):
+        latest = [
+            load_latest(e.output_dir, s, columns, at_most=generation)
+            for e, s in zip(experiments, states, strict=True)
+        ]
+        if any(found is None or int(found[0].generation) != generation for found in latest):
+            warnings.warn("the runs have no checkpoint in common: starting from generation 0", stacklevel=3)
+            return states, fresh
+    return [found[0] for found in latest], [found[1] for found in latest]

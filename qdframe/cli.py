@@ -13,7 +13,7 @@ import yaml
 from pydantic import ValidationError
 
 from .devices import expose_cpu_cores
-from .run import OutputDirectoryError
+from .outputs import OutputDirectoryError
 
 PRESETS = resources.files("qdframe") / "presets"
 """Where the preset YAML files ship inside the package."""

@@ -1,17 +1,17 @@
-"""The host side of a run: compiled chunks of generations, progress, files, plots.
+"""The public run API: an experiment's generations in compiled chunks, one seed or several side by side.
 
 Generations run ``log_every`` at a time inside one compiled ``lax.scan``; the
 host only wakes between chunks to append to ``metrics.csv`` (flushed, so a
-killed run keeps every finished chunk) and to update the progress bar.
+killed run keeps every finished chunk) and to update the progress bar. What
+happens between chunks has its own modules: `qdframe.metrics_log` (the CSV),
+`qdframe.checkpoint` (checkpoints and resume), `qdframe.outputs` (the output
+directory and a finished run's files), `qdframe.memory` (how many seeds fit) and
+`qdframe.devices` (seeds over devices).
 """
 
 from __future__ import annotations
 
-import csv
-import json
-import os
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -23,34 +23,16 @@ import numpy as np
 from jaxtyping import Array, Int, PyTree
 from tqdm.auto import tqdm
 
-from .archive_io import save_archive
-from .checkpoint import checkpoints, load_latest, save_checkpoint
+from .checkpoint import resume_runs, save_checkpoint
 from .devices import shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
-from .plots import plot_archive, plot_arena, plot_progress
-from .spaces import Box
-from .types import Genotypes, Key, Rollout
+from .memory import seeds_that_fit
+from .metrics_log import MetricsWriter, metric_columns
+from .outputs import claim_output, write_results
 
 if TYPE_CHECKING:
     from .experiment import Experiment
-    from .protocols import Archive, Env, Scorer
-
-METRIC_COLUMNS = (
-    "generation",
-    "max_fitness",
-    "mean_fitness",
-    "qd_score",
-    "coverage",
-    "rejected",
-    "seconds",
-)
-"""The columns of every run's ``metrics.csv``; an archive's further metrics follow them (`metric_columns`)."""
-
-
-def metric_columns(archive: Archive) -> tuple[str, ...]:
-    """`METRIC_COLUMNS`, then any further metrics ``archive`` reports (AURORA's threshold)."""
-    reported = jax.eval_shape(lambda: archive.metrics(0.0))
-    return METRIC_COLUMNS + tuple(sorted(set(reported) - set(METRIC_COLUMNS)))
+    from .protocols import Env
 
 
 @dataclass(frozen=True)
@@ -124,31 +106,6 @@ def run_seeds(
     return results
 
 
-def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_share: float = 0.5) -> int:
-    """How many seeds of ``experiment`` fit together in ``memory_share`` of the free memory.
-
-    An estimate: a seed's state (archive, emitter and descriptor state) and its
-    rollout, each counted three times (input, output, temporaries). ``env`` is
-    the experiment's built env, built here if not given.
-    """
-    env = experiment.env.build() if env is None else env
-    state = jax.eval_shape(lambda: experiment.build(env).state)
-    state_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state))
-    rollout_bytes = (
-        4 * experiment.batch_size * env.episode_length * (2 * env.observation_size + env.action_size + 8)
-    )
-    available = _free_memory_bytes()
-    return max(1, int(memory_share * available // (3 * (state_bytes + rollout_bytes))))
-
-
-def _free_memory_bytes() -> int:
-    device = jax.devices()[0]
-    stats = device.memory_stats() if device.platform != "cpu" else None
-    if stats and "bytes_limit" in stats:
-        return int(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
-    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-
-
 @eqx.filter_jit(donate="all-except-first")
 def run_vmapped(algorithms: MAPElites, states: QDState, generations: int):
     """`MAPElites.run` vmapped over a leading seed axis of ``algorithms`` and ``states`` (donated).
@@ -174,22 +131,6 @@ def stack_trees(trees: list) -> object:
 
 def _index(tree: object, i: int) -> object:
     return jax.tree.map(lambda leaf: leaf[i], tree)
-
-
-RUN_FILES = (
-    "config.json",
-    "metrics.csv",
-    "archive.npz",
-    "policy.npz",
-    "progress.png",
-    "arena.png",
-    "archive.png",
-)
-"""What a run writes into its output directory (besides ``checkpoints/``); ``overwrite`` removes them."""
-
-
-class OutputDirectoryError(ValueError):
-    """An output directory already holds another run, or a run that should be resumed."""
 
 
 def run_together(
@@ -220,7 +161,7 @@ def run_together(
     history: list[dict[str, np.ndarray]] = [{} for _ in experiments]
     columns = metric_columns(states[0].archive)
     if resume:
-        states, history = _resume(experiments, states, columns)
+        states, history = resume_runs(experiments, states, columns)
     done = int(states[0].generation)
     if len(assemblies) == 1:
         algorithm, state = assemblies[0].algorithm, states[0]
@@ -274,7 +215,7 @@ def run_together(
         own = algorithm if len(experiments) == 1 else _index(algorithm, i)
         writer.close()
         if experiment.output_dir is not None:
-            _write_results(experiment.output_dir, env, own, final, history[i], experiment.batch_size)
+            write_results(experiment.output_dir, env, own, final, history[i], experiment.batch_size)
         results.append(
             RunResult(
                 state=final,
@@ -284,125 +225,3 @@ def run_together(
             )
         )
     return results
-
-
-def claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> None:
-    """Refuse an output directory holding another run (or a resumable one) unless told what to do."""
-    out = experiment.output_dir
-    if out is None or not (out / "config.json").exists():
-        if resume:
-            raise OutputDirectoryError(f"--resume: {out} holds no run to resume")
-        return
-    if overwrite:
-        for old in [*checkpoints(out), *(out / name for name in RUN_FILES)]:
-            old.unlink(missing_ok=True)
-        return
-    held = json.loads((out / "config.json").read_text())
-    wanted = json.loads(experiment.model_dump_json())
-    if held != wanted:
-        changed = sorted(key for key in held.keys() | wanted.keys() if held.get(key) != wanted.get(key))
-        raise OutputDirectoryError(
-            f"{out} holds a different run (fields that differ: {', '.join(changed)}); "
-            "choose another output directory or pass --overwrite"
-        )
-    if not resume and checkpoints(out):
-        raise OutputDirectoryError(
-            f"{out} holds checkpoints of this run: pass --resume to continue it or --overwrite to start over"
-        )
-
-
-def _resume(
-    experiments: list[Experiment], states: list[QDState], columns: tuple[str, ...]
-) -> tuple[list[QDState], list[dict[str, np.ndarray]]]:
-    """States and metrics from the newest checkpoint that every run has (fresh ones if none)."""
-    fresh: list[dict[str, np.ndarray]] = [{} for _ in experiments]
-    latest = [load_latest(e.output_dir, s, columns) for e, s in zip(experiments, states, strict=True)]
-    if any(found is None for found in latest):
-        warnings.warn("no readable checkpoint for every run: starting from generation 0", stacklevel=3)
-        return states, fresh
-    generation = min(int(found[0].generation) for found in latest)
-    if any(int(found[0].generation) != generation for found in latest):
-        latest = [
-            load_latest(e.output_dir, s, columns, at_most=generation)
-            for e, s in zip(experiments, states, strict=True)
-        ]
-        if any(found is None or int(found[0].generation) != generation for found in latest):
-            warnings.warn("the runs have no checkpoint in common: starting from generation 0", stacklevel=3)
-            return states, fresh
-    return [found[0] for found in latest], [found[1] for found in latest]
-
-
-class MetricsWriter:
-    """Writes ``config.json`` at once and ``metrics.csv`` chunk by chunk (nothing if no output dir).
-
-    ``rows`` are the metrics of generations already run (from a checkpoint);
-    ``metrics.csv`` is rewritten with them, dropping rows a killed run wrote after
-    its last checkpoint.
-    """
-
-    def __init__(self, experiment: Experiment, rows: dict[str, np.ndarray], columns: tuple[str, ...]):
-        self.file, self.columns = None, columns
-        out = experiment.output_dir
-        if out is not None:
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "config.json").write_text(experiment.model_dump_json(indent=2))
-            self.file = (out / "metrics.csv").open("w", newline="")
-            self.writer = csv.writer(self.file)
-            self.writer.writerow(columns)
-            self.append(rows)
-
-    def append(self, metrics: dict[str, np.ndarray | list]) -> None:
-        """Rows of ``metrics`` (one sequence per column; ``None`` writes an empty cell), flushed."""
-        if self.file is not None and metrics:
-            self.writer.writerows(zip(*(metrics[column] for column in self.columns), strict=True))
-            self.file.flush()
-
-    def close(self) -> None:
-        if self.file is not None:
-            self.file.close()
-
-
-def _write_results(
-    out: Path, env: Env, algorithm: MAPElites, state: QDState, history: dict, batch_size: int
-) -> None:
-    save_archive(out / "archive.npz", state.archive)
-    plot_progress(history, env.solved_threshold, out / "progress.png")
-    space = algorithm.descriptor.space
-    if isinstance(space, Box) and space.size == 2:
-        filled = np.asarray(state.archive.filled)
-        plot_archive(
-            np.asarray(state.archive.descriptors)[filled],
-            np.asarray(state.archive.fitness)[filled],
-            np.asarray(space.lower),
-            np.asarray(space.upper),
-            out / "archive.png",
-        )
-    scorer = algorithm.scorer
-    if env.layout is not None and "position" in env.rollout_extras:
-        paths, best = elite_paths(scorer, state.archive, batch_size)
-        plot_arena(env.layout, paths, best, out / "arena.png")
-
-
-def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list[np.ndarray], int]:
-    """Replay every elite once and return its valid ``(x, y)`` path and the best elite's index.
-
-    Elites are scored ``batch_size`` at a time (padded), so one compile serves
-    all of them, and every seed of a multi-seed run.
-    """
-    index = np.flatnonzero(np.asarray(archive.filled))
-    fitness = np.asarray(archive.fitness)[index]
-    paths: list[np.ndarray] = []
-    for begin in range(0, index.size, batch_size):
-        chunk = index[begin : begin + batch_size]
-        padded = jnp.asarray(np.pad(chunk, (0, batch_size - chunk.size), mode="edge"))
-        genotypes = jax.tree.map(lambda leaf, rows=padded: leaf[rows], archive.genotypes)
-        rollout = _replay(scorer, genotypes, jax.random.key(0))
-        positions = np.asarray(rollout.extras["position"])[:: rollout.repeats]
-        mask = np.asarray(rollout.mask)[:: rollout.repeats]
-        paths.extend(positions[i][mask[i]] for i in range(chunk.size))
-    return paths, int(np.argmax(fitness))
-
-
-@eqx.filter_jit
-def _replay(scorer: Scorer, genotypes: Genotypes, key: Key) -> Rollout:
-    return scorer(genotypes, key=key)[1]

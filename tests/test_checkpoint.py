@@ -17,7 +17,7 @@ from qdframe import Experiment, QDState
 from qdframe.archives import CVTArchive
 from qdframe.checkpoint import checkpoints, load_latest, save_checkpoint
 from qdframe.replay import ReplayBuffer
-from qdframe.run import OutputDirectoryError
+from qdframe.outputs import OutputDirectoryError
 
 TINY = {
     "env": {"name": "point-maze", "episode_length": 30},

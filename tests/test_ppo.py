@@ -15,7 +15,7 @@ from qdframe.algorithms._brax_compat import MISSING, brax_numpy, replicated_shim
 from qdframe.algorithms.ppo import COLUMNS_ADDED, plan_budget
 from qdframe.cli import load_raw, main
 from qdframe.envs.point_maze import PointMazeConfig
-from qdframe.run import METRIC_COLUMNS
+from qdframe.metrics_log import METRIC_COLUMNS
 
 TINY_PPO = {"num_envs": 8, "minibatch_size": 8, "num_minibatches": 2, "unroll_length": 5}
 """One training step: 8 x 2 x 5 = 80 transitions."""

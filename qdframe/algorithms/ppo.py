@@ -171,7 +171,9 @@ class PPOConfig(AlgorithmConfig):
     def _run(self, experiment: Experiment, env: Env, *, progress: bool, overwrite: bool) -> RunResult:
         from brax.training.agents.ppo import networks, train
 
-        from ..run import METRIC_COLUMNS, MetricsWriter, RunResult, claim_output
+        from ..metrics_log import METRIC_COLUMNS, MetricsWriter
+        from ..outputs import claim_output
+        from ..run import RunResult
 
         claim_output(experiment, resume=False, overwrite=overwrite)
         start = time.perf_counter()
