@@ -1,4 +1,4 @@
-"""The ``qdframe`` command: ``run`` a config file or preset, ``list`` the registered components."""
+"""The ``qdframe`` command: ``run`` a config file or preset, ``study`` a grid of them, ``list`` components."""
 
 from __future__ import annotations
 
@@ -178,6 +178,42 @@ def command_list(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def command_study(arguments: argparse.Namespace) -> int:
+    """``qdframe study``: run (a shard of) a study; finished runs are skipped, partial ones resumed."""
+    from .study import StudyError, StudySpec, parse_shard, run_study
+
+    if arguments.compile_cache is not None:
+        use_compile_cache(arguments.compile_cache)
+    part = parse_shard(arguments.shard) if arguments.shard is not None else (0, 1)
+    try:
+        spec = StudySpec.from_file(arguments.study)
+    except ValidationError as error:
+        print(f"{arguments.study}: {format_validation_error(error)}", file=sys.stderr)
+        return 2
+    try:
+        groups = run_study(spec, part=part, progress=not arguments.quiet)
+    except (StudyError, OutputDirectoryError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    runs = sum(len(group.seeds) for group in groups)
+    print(f"{runs} runs of study {spec.name} in {spec.output_dir}; tables: qdframe report {spec.output_dir}")
+    return 0
+
+
+def _compile_cache_options(command: argparse.ArgumentParser) -> None:
+    cache = command.add_mutually_exclusive_group()
+    cache.add_argument(
+        "--compile-cache",
+        type=Path,
+        default=COMPILE_CACHE,
+        metavar="DIR",
+        help=f"keep compiled programs here for later runs (default: {COMPILE_CACHE})",
+    )
+    cache.add_argument(
+        "--no-compile-cache", dest="compile_cache", action="store_const", const=None, help="compile afresh"
+    )
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``qdframe`` command."""
     root = argparse.ArgumentParser(prog="qdframe", description=__doc__)
@@ -207,18 +243,14 @@ def parser() -> argparse.ArgumentParser:
         "--overwrite", action="store_true", help="replace an output directory that holds another run"
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
-    cache = run.add_mutually_exclusive_group()
-    cache.add_argument(
-        "--compile-cache",
-        type=Path,
-        default=COMPILE_CACHE,
-        metavar="DIR",
-        help=f"keep compiled programs here for later runs (default: {COMPILE_CACHE})",
-    )
-    cache.add_argument(
-        "--no-compile-cache", dest="compile_cache", action="store_const", const=None, help="compile afresh"
-    )
+    _compile_cache_options(run)
     run.set_defaults(handler=command_run)
+    study = sub.add_parser("study", help="run a study's grid of methods, tasks and seeds (resumable)")
+    study.add_argument("study", help="the study's YAML file (see studies/)")
+    study.add_argument("--shard", default=None, metavar="I/N", help="run only the I-th of N disjoint parts")
+    study.add_argument("--quiet", action="store_true", help="no progress bar")
+    _compile_cache_options(study)
+    study.set_defaults(handler=command_study)
     listing = sub.add_parser("list", help="list registered components and presets")
     listing.set_defaults(handler=command_list)
     return root

@@ -1,0 +1,135 @@
+"""Studies: the grid, skipping and resuming, a changed study refused, shards that add up to the whole."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+from pydantic import ValidationError
+
+from qdframe.cli import main
+from qdframe.study import LABEL, PLAN, StudyError, StudySpec, finished, plan, run_study, shard
+
+TINY = {
+    "generations": 4,
+    "log_every": 2,
+    "batch_size": 8,
+    "env.episode_length": 30,
+    "policy.hidden": [8],
+}
+
+
+def spec(tmp_path, **changes):
+    raw = {
+        "name": "tiny",
+        "output_dir": str(tmp_path / "study"),
+        "seeds": "0-1",
+        "methods": [
+            {"name": "custom", "config": "pointmaze-custom", "set": TINY | {"archive.centroids": 16}},
+            {
+                "name": "random",
+                "config": "pointmaze-random",
+                "set": TINY | {"archive.cells": [16]},
+                "seeds": [0],
+            },
+        ],
+    } | changes
+    return StudySpec.model_validate(raw)
+
+
+def rows(path):
+    with path.open() as file:
+        return list(csv.DictReader(file))
+
+
+def test_the_plan_is_the_grid_of_methods_tasks_and_seeds(tmp_path):
+    groups = plan(spec(tmp_path))
+    assert [(g.method, g.task, g.seeds) for g in groups] == [
+        ("custom", "point-maze", (0, 1)),
+        ("random", "point-maze", (0,)),
+    ]
+    assert groups[0].directory == tmp_path / "study" / "point-maze" / "custom"
+    assert groups[0].experiment.generations == 4
+    assert groups[0].experiment.checkpoint_every == 2  # about 10 checkpoints, on chunk ends
+
+
+def test_a_study_file_with_a_bad_method_names_it(tmp_path):
+    with pytest.raises(StudyError, match=r"(?s)method custom \(pointmaze-custom\).*archive.cvt.centroids"):
+        plan(
+            spec(
+                tmp_path,
+                methods=[{"name": "custom", "config": "pointmaze-custom", "set": {"archive.centroids": -1}}],
+            )
+        )
+    with pytest.raises(ValidationError, match="repeated: a"):
+        spec(tmp_path, methods=[{"name": "a", "config": "pointmaze-custom"}] * 2)
+    with pytest.raises(ValidationError, match="either config"):
+        spec(tmp_path, methods=[{"name": "a"}])
+
+
+def test_shards_are_disjoint_and_cover_the_grid(tmp_path):
+    groups = plan(spec(tmp_path))
+    runs = lambda parts: {(g.method, g.task, s) for g in parts for s in g.seeds}  # noqa: E731
+    parts = [runs(shard(groups, i, 2)) for i in range(2)]
+    assert parts[0] & parts[1] == set()
+    assert parts[0] | parts[1] == runs(groups)
+    assert {len(part) for part in parts} == {1, 2}
+
+
+@pytest.mark.slow
+def test_a_study_runs_skips_what_is_finished_resumes_what_is_not_and_refuses_a_changed_grid(tmp_path):
+    study = spec(tmp_path)
+    run_study(study, progress=False)
+    out = tmp_path / "study" / "point-maze"
+    for method, seeds in (("custom", (0, 1)), ("random", (0,))):
+        assert (out / method / LABEL).read_text().strip() == method
+        for seed in seeds:
+            assert finished(out / method / f"seed{seed}", plan(study)[0].experiment)
+    assert set(json.loads((tmp_path / "study" / PLAN).read_text())) == {
+        "point-maze/custom/seed0",
+        "point-maze/custom/seed1",
+        "point-maze/random/seed0",
+    }
+    # A rerun skips every finished run: nothing is rewritten.
+    stamps = {path: path.stat().st_mtime_ns for path in out.rglob("metrics.csv")}
+    run_study(study, progress=False)
+    assert stamps == {path: path.stat().st_mtime_ns for path in out.rglob("metrics.csv")}
+    # A run that lost its results after a checkpoint resumes to the same result.
+    killed = out / "custom" / "seed1"
+    whole = rows(killed / "metrics.csv")
+    with np.load(killed / "archive.npz") as data:
+        archive = {name: data[name] for name in data.files}
+    (killed / "archive.npz").unlink()
+    (killed / "checkpoints" / "generation-000000004.npz").unlink()
+    run_study(study, progress=False)
+    assert [{k: v for k, v in r.items() if k != "seconds"} for r in rows(killed / "metrics.csv")] == [
+        {k: v for k, v in r.items() if k != "seconds"} for r in whole
+    ]
+    with np.load(killed / "archive.npz") as data:
+        for name in archive:
+            np.testing.assert_array_equal(data[name], archive[name])
+    # A changed method is refused; an added seed is welcome.
+    changed = spec(
+        tmp_path,
+        methods=[{"name": "custom", "config": "pointmaze-custom", "set": TINY | {"archive.centroids": 8}}],
+    )
+    with pytest.raises(StudyError, match="point-maze/custom/seed0.*another config"):
+        run_study(changed, progress=False)
+    grown = spec(tmp_path, seeds="0-2")
+    run_study(grown, progress=False)
+    assert finished(out / "custom" / "seed2", plan(grown)[0].experiment)
+
+
+@pytest.mark.slow
+def test_the_study_command_runs_a_shard(tmp_path, capsys):
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(json.loads(spec(tmp_path).model_dump_json())))
+    assert main(["study", str(path), "--shard", "1/2", "--quiet", "--no-compile-cache"]) == 0
+    assert "1 runs of study tiny" in capsys.readouterr().out
+    made = sorted(
+        p.parent.relative_to(tmp_path / "study").as_posix() for p in (tmp_path / "study").rglob("archive.npz")
+    )
+    assert made == ["point-maze/custom/seed1"]
+    with pytest.raises(SystemExit, match="i/n"):
+        main(["study", str(path), "--shard", "2/2"])
