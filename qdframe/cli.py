@@ -1,9 +1,10 @@
-"""The ``qdframe`` command: ``run`` a config file or preset, ``list`` the registered components."""
+"""The ``qdframe`` command: ``run`` a config file or preset, ``list`` the components, ``report`` on runs."""
 
 from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 from importlib import resources
 from pathlib import Path
@@ -178,6 +179,34 @@ def command_list(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def command_report(arguments: argparse.Namespace) -> int:
+    """``qdframe report``: tables and figures over the finished runs under the directories.
+
+    See `qdframe.report`; nothing is rerun. Exits with 2, saying why, where there
+    is no run, a run cannot be read, or two runs share method, task and seed.
+    """
+    from .report import ReportError, Study, discover, write_report
+
+    command = ["qdframe", "report", *arguments.directories, "--out", arguments.out]
+    if arguments.paper:
+        command.append("--paper")
+    try:
+        runs = discover([Path(directory) for directory in arguments.directories])
+        study = Study.of(runs)
+        written = write_report(
+            study,
+            Path(arguments.out),
+            paper=arguments.paper,
+            command=shlex.join(command),
+        )
+    except ReportError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(f"{len(runs)} runs of {len(study.methods)} methods on {len(study.tasks)} tasks")
+    print(f"report in {written}")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``qdframe`` command."""
     root = argparse.ArgumentParser(prog="qdframe", description=__doc__)
@@ -221,6 +250,15 @@ def parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=command_run)
     listing = sub.add_parser("list", help="list registered components and presets")
     listing.set_defaults(handler=command_list)
+    report = sub.add_parser("report", help="tables and figures over finished runs, as in the paper")
+    report.add_argument(
+        "directories", nargs="+", metavar="DIR", help="directories searched (recursively) for runs"
+    )
+    report.add_argument("--out", default="report", help="where the report goes (default: report)")
+    report.add_argument(
+        "--paper", action="store_true", help="show the paper's tables 1-3 and the difference beside ours"
+    )
+    report.set_defaults(handler=command_report)
     return root
 
 
