@@ -27,6 +27,7 @@ nav:
   - Concepts: concepts.md
   - Tasks: tasks.md
   - Configuration: configuration.md
+  - Reports: reports.md
   - Benchmarks: benchmarks.md
   - API reference:
       - api/index.md
@@ -46,6 +47,7 @@ nav:
       - Plots: api/plots.md
       - CLI & run: api/cli.md
       - Multi-seed summaries: api/summary.md
+      - Reports: api/report.md
 
 markdown_extensions:
   - admonition
