@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from scipy.stats import mannwhitneyu
@@ -250,6 +250,7 @@ def load_paper_tables() -> dict[str, Any]:
 
 def build_tasks(runs: Sequence[Run]) -> dict[str, Task]:
     """Each task of ``runs``, built once from the first run's env section, in the paper's order."""
+    from .config import EnvConfig
     from .registry import lookup
 
     tasks: dict[str, Task] = {}
@@ -257,7 +258,8 @@ def build_tasks(runs: Sequence[Run]) -> dict[str, Task]:
         if run.task in tasks:
             continue
         try:
-            env = lookup("envs", run.task).model_validate(run.env).build()
+            # the registry admits only EnvConfig subclasses to the "envs" group
+            env = cast(EnvConfig, lookup("envs", run.task).model_validate(run.env)).build()
         except ValueError as error:
             raise ReportError(f"{run.path}: cannot build its task {run.task!r}: {error}") from None
         tasks[run.task] = Task(run.task, float(env.solved_threshold), float(env.fitness_offset))
