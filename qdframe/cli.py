@@ -1,4 +1,4 @@
-"""The ``qdframe`` command: ``run`` a config or preset, ``study`` a grid of them, ``report`` on runs, ``list``."""
+"""The ``qdframe`` command: ``run`` a config or preset, ``study`` a grid, ``report`` on runs, ``list``."""
 
 from __future__ import annotations
 

@@ -16,8 +16,8 @@ import yaml
 from qdframe import Experiment, QDState
 from qdframe.archives import CVTArchive
 from qdframe.checkpoint import checkpoints, load_latest, save_checkpoint
-from qdframe.replay import ReplayBuffer
 from qdframe.outputs import OutputDirectoryError
+from qdframe.replay import ReplayBuffer
 
 TINY = {
     "env": {"name": "point-maze", "episode_length": 30},

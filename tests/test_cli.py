@@ -33,7 +33,8 @@ SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for
 
 
 def test_presets_cover_every_task_and_descriptor_and_validate():
-    assert [name for name in preset_names() if name.startswith("pointmaze-")] == sorted(SMALL)
+    qd_presets = [name for name in preset_names() if name.startswith("pointmaze-") and "-ppo" not in name]
+    assert qd_presets == sorted(SMALL)  # tests/test_ppo.py runs the PPO presets
     for task in ("walker2d", "ant-trap", "ant-maze"):
         for method in ("occupancy", "custom", "snapshots", "random", "aurora", "smoke"):
             assert f"{task}-{method}" in preset_names()
