@@ -27,6 +27,7 @@ nav:
   - Concepts: concepts.md
   - Tasks: tasks.md
   - Configuration: configuration.md
+  - Studies: studies.md
   - Reports: reports.md
   - Benchmarks: benchmarks.md
   - API reference:
