@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -133,3 +134,13 @@ def test_the_study_command_runs_a_shard(tmp_path, capsys):
     assert made == ["point-maze/custom/seed1"]
     with pytest.raises(SystemExit, match="i/n"):
         main(["study", str(path), "--shard", "2/2"])
+
+
+def test_the_shipped_studies_plan_without_error():
+    studies = sorted((Path(__file__).resolve().parents[1] / "studies").glob("*.yaml"))
+    assert [path.stem for path in studies] == ["paper", "pointmaze-cpu"]
+    paper = plan(StudySpec.from_file(studies[0]))
+    assert len(paper) == 25 and sum(len(group.seeds) for group in paper) == 250
+    cpu = plan(StudySpec.from_file(studies[1]))
+    assert {group.task for group in cpu} == {"point-maze"}
+    assert {group.experiment.generations for group in cpu} == {1800}
