@@ -1,10 +1,10 @@
-"""Seeds side by side (one vmapped program) against the same seeds one after the other.
+"""Seeds side by side in one program, mapped (as `qdframe run --seeds`) or vmapped, against one by one.
 
-Both ways run the same config and seeds for ``--generations`` generations
+The three ways run the same config and seeds for ``--generations`` generations
 without writing files, from the same built components: each way is timed on
-its first call (compile included), then both ways are timed ``--repeats``
-times, interleaved. Prints the seconds per seed and the median ratio after
-compile. Like the ``qdframe``
+its first call (compile included), then all three are timed ``--repeats``
+times, interleaved. Prints the seconds per seed and the median speed-up of
+each side-by-side way after compile. Like the ``qdframe``
 command, it shows every CPU core to JAX as a device, so that the seeds run
 together are split over the cores (`qdframe.devices`).
 
@@ -24,7 +24,7 @@ from qdframe import Experiment
 from qdframe.cli import load_raw
 from qdframe.devices import devices_for, expose_cpu_cores, shard_seeds
 from qdframe.map_elites import run_compiled
-from qdframe.run import run_vmapped, stack_trees
+from qdframe.run import run_mapped, run_vmapped, stack_trees
 
 
 def main() -> None:
@@ -56,32 +56,42 @@ def main() -> None:
     algorithms = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(seeds))
     states = shard_seeds(stack_trees([assembly.state for assembly in assemblies]), len(seeds))
 
-    def together() -> None:
+    split = devices_for(len(seeds))
+
+    def mapped() -> None:
+        jax.block_until_ready(run_mapped(algorithms, copy(states), arguments.generations, split))
+
+    def vmapped() -> None:
         jax.block_until_ready(run_vmapped(algorithms, copy(states), arguments.generations))
 
-    split = devices_for(len(seeds))
     print(f"{len(seeds)} seeds together: split over {split} of {len(jax.devices())} devices")
-    ways = {"one after another": one_after_another, "together (vmapped)": together}
+    ways = {
+        "one after another": one_after_another,
+        "together (mapped)": mapped,
+        "together (vmapped)": vmapped,
+    }
     for name, call in ways.items():
         began = time.perf_counter()
         call()
         first = (time.perf_counter() - began) / len(seeds)
         print(f"{name:<20} first call (compile included) {first:7.2f} s/seed")
-    # Interleaved, so that both ways see the same drift in the machine's other load.
+    # Interleaved, so that every way sees the same drift in the machine's other load.
     timings: dict[str, list[float]] = {name: [] for name in ways}
     for _ in range(arguments.repeats):
         for name, call in ways.items():
             began = time.perf_counter()
             call()
             timings[name].append(time.perf_counter() - began)
-    ratios = [a / b for a, b in zip(*timings.values(), strict=True)]
     for name, seconds in timings.items():
         print(f"{name:<20} after compile {np.median(seconds) / len(seeds):7.2f} s/seed (median)")
-    print(
-        f"{arguments.preset}, {len(seeds)} seeds x {arguments.generations} generations: together is "
-        f"{np.median(ratios):.2f}x faster per seed (median of {len(ratios)} interleaved pairs; "
-        f"range {min(ratios):.2f}-{max(ratios):.2f})"
-    )
+    alone = timings["one after another"]
+    for name in ("together (mapped)", "together (vmapped)"):
+        ratios = [a / b for a, b in zip(alone, timings[name], strict=True)]
+        print(
+            f"{arguments.preset}, {len(seeds)} seeds x {arguments.generations} generations: {name} is "
+            f"{np.median(ratios):.2f}x faster per seed (median of {len(ratios)} interleaved runs; "
+            f"range {min(ratios):.2f}-{max(ratios):.2f})"
+        )
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ directory and a finished run's files), `qdframe.memory` (how many seeds fit) and
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,11 +21,12 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, PartitionSpec
 from jaxtyping import Array, Int, PyTree
 from tqdm.auto import tqdm
 
 from .checkpoint import resume_runs, save_checkpoint
-from .devices import shard_seeds
+from .devices import devices_for, shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
 from .memory import seeds_that_fit
 from .metrics_log import MetricsWriter, metric_columns
@@ -122,6 +124,36 @@ def run_vmapped(algorithms: MAPElites, states: QDState, generations: int):
     return eqx.filter_vmap(run, in_axes=(0, 0, None))(algorithms, states, states.generation[0])
 
 
+@eqx.filter_jit(donate="all-except-first")
+def run_mapped(algorithms: MAPElites, states: QDState, generations: int, devices: int = 1):
+    """`MAPElites.run` for each seed of a leading seed axis in turn, ``devices`` devices sharing the seeds.
+
+    Every seed runs the very program it runs alone (`run_compiled`'s shapes), so
+    its result does not depend on which seeds run beside it or on how they are
+    split over devices; `run_vmapped` is faster on an accelerator but rounds a
+    seed's floats by the group's shapes, which MAP-Elites amplifies. Over several
+    devices, each runs its own block of seeds (``jax.shard_map``, no communication).
+    """
+    arrays, static = eqx.partition((algorithms, states), eqx.is_array)
+    static_state = eqx.filter(states, eqx.is_array, inverse=True)
+
+    def one(seed: PyTree) -> tuple[PyTree, dict]:
+        algorithm, state = eqx.combine(seed, static)
+        final, metrics = algorithm.run(state, generations)
+        return eqx.filter(final, eqx.is_array), metrics
+
+    def block(seeds: PyTree) -> tuple[PyTree, dict]:
+        return jax.lax.map(one, seeds)
+
+    if devices > 1:
+        mesh = Mesh(np.asarray(jax.local_devices()[:devices]), ("seed",))
+        seeds = PartitionSpec("seed")
+        # No collectives: each device's seeds never meet another's, so the replication checks are moot.
+        block = jax.shard_map(block, mesh=mesh, in_specs=seeds, out_specs=seeds, check_vma=False)
+    final, metrics = block(arrays)
+    return eqx.combine(final, static_state), metrics
+
+
 def stack_trees(trees: list) -> object:
     """Stack the arrays of structurally equal pytrees along a new leading axis (static parts shared)."""
     arrays = [eqx.filter(tree, eqx.is_array) for tree in trees]
@@ -143,8 +175,9 @@ def run_together(
 ) -> list[RunResult]:
     """Run experiments that differ only in seed and output directory side by side.
 
-    One experiment runs as it is; several run as one program vmapped over seeds,
-    with the seed axis split over the devices (`shard_seeds`). Generations run
+    One experiment runs as it is; several run as one program that maps over the
+    seeds (`run_mapped`: each seed computes what it computes alone), with the seed
+    axis split over the devices (`shard_seeds`). Generations run
     ``log_every`` at a time; after each chunk every run's ``metrics.csv`` is
     appended and flushed, and every ``checkpoint_every`` generations each run
     writes a checkpoint. ``resume`` continues from the newest checkpoint all
@@ -169,7 +202,7 @@ def run_together(
     else:
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
         state = shard_seeds(stack_trees(states), len(assemblies))
-        advance = run_vmapped
+        advance = functools.partial(run_mapped, devices=devices_for(len(assemblies)))
     writers = [MetricsWriter(e, rows, columns) for e, rows in zip(experiments, history, strict=True)]
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
     bar = tqdm(

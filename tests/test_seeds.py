@@ -2,6 +2,7 @@
 
 import json
 
+import jax
 import numpy as np
 import pytest
 
@@ -40,6 +41,33 @@ def test_seeds_run_together_match_seeds_run_alone(tmp_path):
         config = json.loads((tmp_path / f"seed{seed}" / "config.json").read_text())
         assert config["seed"] == seed
         assert (tmp_path / f"seed{seed}" / "metrics.csv").read_text().count("\n") == 5
+
+
+OCCUPANCY = {
+    "env": {"name": "point-maze", "episode_length": 100},
+    "descriptor": {"name": "occupancy", "bins": 64, "samples": 2000},
+    "archive": {"name": "cvt", "centroids": 128},
+    "batch_size": 32,
+    "generations": 200,
+    "log_every": 50,
+}
+
+
+@pytest.mark.slow
+def test_a_seed_reproduces_alone_bit_for_bit_what_it_did_in_a_group_of_four():
+    """Issue 14: vmapped, a group's shapes rounded a seed's floats otherwise, and MAP-Elites amplified it.
+
+    The group runs over the test session's 2 CPU devices, 2 seeds each, mapped one after another.
+    """
+    experiment = Experiment.model_validate(OCCUPANCY)
+    group = experiment.run_seeds([0, 1, 2, 3], parallel=4, progress=False)
+    alone = Experiment.model_validate(OCCUPANCY | {"seed": 2}).run(progress=False)
+    for name in ("max_fitness", "qd_score", "coverage"):
+        np.testing.assert_array_equal(group[2].metrics[name], alone.metrics[name], err_msg=name)
+    grouped, single = jax.tree.leaves(group[2].state.archive), jax.tree.leaves(alone.state.archive)
+    for a, b in zip(grouped, single, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(group[1].state.archive.fitness, group[2].state.archive.fitness)
 
 
 @pytest.mark.slow
