@@ -28,6 +28,9 @@ nav:
   - Tasks: tasks.md
   - Configuration: configuration.md
   - Studies: studies.md
+  - Reproducing the paper:
+      - reproducing.md
+      - "Results: Point-Maze on a CPU": results/pointmaze-cpu/report.md
   - Reports: reports.md
   - Benchmarks: benchmarks.md
   - API reference:
