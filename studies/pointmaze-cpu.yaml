@@ -2,14 +2,15 @@
 # descriptor methods and the occupancy descriptor's other two squash settings, 10 seeds each, and Brax's PPO on
 # the same transition budget for 3 seeds.
 #
-# Sizing, measured with a 60-generation calibration of the same presets (10 seeds side by side, 2 cores,
-# 2026-12-14): seconds per generation of the 10 seeds, after compiling: occupancy 0.48, custom 0.32, snapshots
-# 0.29, aurora 0.61 (two trainings in the window; they are 19 in 1800 generations), random 0.29. With the two
-# squash variants (occupancy's cost) that is about 2.7 s per generation of the whole QD grid, so 1800
-# generations take about 85 minutes plus compiling (about 3 minutes). PPO measured 1.4 s per generation's
-# worth of transitions (benchmarks/ppo_budget.py at 100 generations), so each PPO seed takes about 42 minutes:
-# 30 minutes hold none, and the issue's minimum of 3 seeds takes about 2 hours. The study resumes where it
-# stopped (QD runs from their checkpoints; an unfinished PPO run starts over).
+# Sizing: a 60-generation calibration of the same presets (10 seeds side by side, 2026-12-14) measured, in
+# seconds per generation of the 10 seeds: occupancy 0.48, custom 0.32, snapshots 0.29, aurora 0.61, random 0.29,
+# which put the QD grid at about 85 minutes for 1800 generations. That calibration shared the cores with the
+# test suite: the study itself, at commit b05e1f4, ran its 70 QD runs in 44 minutes (occupancy 15 minutes,
+# mostly beside the test suite; the other groups 3 to 8 minutes each), so about 3600 generations would fill
+# the 90 minutes the plan aimed at. PPO measured 1.4 s per generation's worth of transitions
+# (benchmarks/ppo_budget.py at 100 generations), so each PPO seed takes about 42 minutes and 3 seeds about
+# 2 hours. The study resumes where it stopped (QD runs from their checkpoints; an unfinished PPO run starts
+# over). Results: docs/results/pointmaze-cpu and docs/reproducing.md.
 name: pointmaze-cpu
 output_dir: runs/studies/pointmaze-cpu
 seeds: 0-9
