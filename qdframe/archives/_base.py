@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import abc
+from typing import TypeVar
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int, PyTree
 
+from ..protocols import Archive
 from ..types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
 
 NOT_ADDED, IMPROVED, NEW_NICHE = 0, 1, 2
@@ -74,23 +76,7 @@ class AbstractTessellatedArchive(eqx.Module):
         status = jnp.where(wins, jnp.where(empty, NEW_NICHE, IMPROVED), NOT_ADDED)
         improvement = jnp.where(valid, jnp.where(empty, score, score - incumbent), 0.0)
 
-        def put(stored: Array, new: Array) -> Array:
-            # Rows are scattered flat: vmapped (several seeds at once), a scatter of
-            # multi-dimensional rows ran 2.5x slower on CPU than of flat ones.
-            rows = stored.reshape(stored.shape[0], -1).at[target].set(new.reshape(batch, -1), mode="drop")
-            return rows.reshape(stored.shape)
-
-        archive = eqx.tree_at(
-            lambda a: (a.fitness, a.descriptors, a.genotypes, a.extras),
-            self,
-            (
-                put(self.fitness, fitness),
-                put(self.descriptors, descriptors),
-                jax.tree.map(put, self.genotypes, genotypes),
-                jax.tree.map(put, self.extras, {} if extras is None else extras),
-            ),
-        )
-        return archive, status, improvement
+        return store(self, target, genotypes, descriptors, fitness, extras), status, improvement
 
     def redescribe(self, descriptors: Float[Array, "niche descriptor"]) -> AbstractTessellatedArchive:
         """The filled niches' elites re-inserted into an emptied archive under new ``descriptors``.
@@ -100,36 +86,15 @@ class AbstractTessellatedArchive(eqx.Module):
         and an elite whose new descriptor is not finite is dropped. Rows of empty
         niches are ignored.
         """
-        emptied = eqx.tree_at(
-            lambda a: (a.fitness, a.descriptors, a.genotypes, a.extras),
-            self,
-            (
-                jnp.full_like(self.fitness, -jnp.inf),
-                jnp.zeros_like(self.descriptors),
-                jax.tree.map(jnp.zeros_like, self.genotypes),
-                jax.tree.map(jnp.zeros_like, self.extras),
-            ),
-        )
-        return emptied.add(self.genotypes, descriptors, self.fitness, self.extras)[0]
+        return emptied(self).add(self.genotypes, descriptors, self.fitness, self.extras)[0]
 
     def sample(self, n: int, *, key: Key) -> Genotypes:
         """``n`` elites drawn uniformly (with replacement) among the filled niches."""
-        filled = self.filled
-        weights = jnp.where(jnp.any(filled), filled, True).astype(self.fitness.dtype)
-        index = jax.random.choice(key, self.size, (n,), p=weights / jnp.sum(weights))
-        return jax.tree.map(lambda leaf: leaf[index], self.genotypes)
+        return sample_elites(self.fitness, self.genotypes, n, key=key)
 
     def metrics(self, offset: float) -> dict[str, Float[Array, ""]]:
         """Max and mean fitness of the elites, QD score (sum of fitness - offset), coverage."""
-        filled = self.filled
-        count = jnp.sum(filled).astype(self.fitness.dtype)
-        total = jnp.sum(jnp.where(filled, self.fitness, 0.0))
-        return {
-            "max_fitness": jnp.max(self.fitness),
-            "mean_fitness": jnp.where(count > 0, total / jnp.maximum(count, 1.0), jnp.nan),
-            "qd_score": jnp.sum(jnp.where(filled, self.fitness - offset, 0.0)),
-            "coverage": count / self.size,
-        }
+        return elite_metrics(self.fitness, offset)
 
 
 def empty_storage(
@@ -150,3 +115,74 @@ def empty_storage(
         zeros(genotype_example),
         zeros({} if extras_example is None else extras_example),
     )
+
+
+Stored = TypeVar("Stored", bound=Archive)
+"""Any archive kind: the helpers below read and write its per-elite rows (empty: fitness ``-inf``)."""
+
+
+def store(
+    archive: Stored,
+    target: Int[Array, " batch"],
+    genotypes: Genotypes,
+    descriptors: Descriptors,
+    fitness: Fitness,
+    extras: PyTree,
+) -> Stored:
+    """``archive`` with candidate ``i`` written into row ``target[i]`` (rows ``>= niche``: not written).
+
+    ``extras`` ``None`` writes none. Every archive kind keeps its elites this way.
+    """
+    batch = fitness.shape[0]
+
+    def put(stored: Array, new: Array) -> Array:
+        # Rows are scattered flat: vmapped (several seeds at once), a scatter of
+        # multi-dimensional rows ran 2.5x slower on CPU than of flat ones.
+        rows = stored.reshape(stored.shape[0], -1).at[target].set(new.reshape(batch, -1), mode="drop")
+        return rows.reshape(stored.shape)
+
+    return eqx.tree_at(
+        lambda a: (a.fitness, a.descriptors, a.genotypes, a.extras),
+        archive,
+        (
+            put(archive.fitness, fitness),
+            put(archive.descriptors, descriptors),
+            jax.tree.map(put, archive.genotypes, genotypes),
+            jax.tree.map(put, archive.extras, {} if extras is None else extras),
+        ),
+    )
+
+
+def emptied(archive: Stored) -> Stored:
+    """``archive`` with every row empty, the rest (centroids, threshold) kept: where re-description starts."""
+    return eqx.tree_at(
+        lambda a: (a.fitness, a.descriptors, a.genotypes, a.extras),
+        archive,
+        (
+            jnp.full_like(archive.fitness, -jnp.inf),
+            jnp.zeros_like(archive.descriptors),
+            jax.tree.map(jnp.zeros_like, archive.genotypes),
+            jax.tree.map(jnp.zeros_like, archive.extras),
+        ),
+    )
+
+
+def sample_elites(fitness: Float[Array, " niche"], genotypes: Genotypes, n: int, *, key: Key) -> Genotypes:
+    """``n`` genotypes drawn uniformly (with replacement) among the filled rows (any row if none is)."""
+    filled = fitness > -jnp.inf
+    weights = jnp.where(jnp.any(filled), filled, True).astype(fitness.dtype)
+    index = jax.random.choice(key, fitness.shape[0], (n,), p=weights / jnp.sum(weights))
+    return jax.tree.map(lambda leaf: leaf[index], genotypes)
+
+
+def elite_metrics(fitness: Float[Array, " niche"], offset: float) -> dict[str, Float[Array, ""]]:
+    """Max and mean fitness of the filled rows, QD score (sum of fitness - ``offset``), coverage."""
+    filled = fitness > -jnp.inf
+    count = jnp.sum(filled).astype(fitness.dtype)
+    total = jnp.sum(jnp.where(filled, fitness, 0.0))
+    return {
+        "max_fitness": jnp.max(fitness),
+        "mean_fitness": jnp.where(count > 0, total / jnp.maximum(count, 1.0), jnp.nan),
+        "qd_score": jnp.sum(jnp.where(filled, fitness - offset, 0.0)),
+        "coverage": count / fitness.shape[0],
+    }

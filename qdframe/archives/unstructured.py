@@ -18,7 +18,16 @@ from pydantic import Field, PositiveInt, model_validator
 from ..config import ArchiveConfig
 from ..protocols import Descriptor
 from ..types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
-from ._base import IMPROVED, NEW_NICHE, NOT_ADDED, empty_storage
+from ._base import (
+    IMPROVED,
+    NEW_NICHE,
+    NOT_ADDED,
+    elite_metrics,
+    emptied,
+    empty_storage,
+    sample_elites,
+    store,
+)
 
 MIN_THRESHOLD = 1e-6
 """The size control never moves ``l`` below this: at ``l <= 0`` every candidate would be novel."""
@@ -262,22 +271,7 @@ class UnstructuredArchive(eqx.Module):
         )
         status = jnp.where(improves, IMPROVED, jnp.where(takes_free | replaces, NEW_NICHE, NOT_ADDED))
 
-        def put(stored: Array, new: Array) -> Array:
-            # Flat rows, as in the tessellated archives (faster under vmap on CPU).
-            rows = stored.reshape(stored.shape[0], -1).at[target].set(new.reshape(batch, -1), mode="drop")
-            return rows.reshape(stored.shape)
-
-        archive = eqx.tree_at(
-            lambda a: (a.fitness, a.descriptors, a.genotypes, a.extras),
-            self,
-            (
-                put(self.fitness, fitness),
-                put(self.descriptors, descriptors),
-                jax.tree.map(put, self.genotypes, genotypes),
-                jax.tree.map(put, self.extras, {} if extras is None else extras),
-            ),
-        )
-        return archive, status, improvement
+        return store(self, target, genotypes, descriptors, fitness, extras), status, improvement
 
     def redescribe(self, descriptors: Float[Array, "niche descriptor"]) -> UnstructuredArchive:
         """The stored elites re-inserted under new ``descriptors`` into an emptied archive.
@@ -287,42 +281,20 @@ class UnstructuredArchive(eqx.Module):
         empty slots and non-finite descriptors are dropped. Not an ``add``: the
         size control does not count it.
         """
-        emptied = eqx.tree_at(
-            lambda a: (a.fitness, a.descriptors, a.genotypes, a.extras),
-            self,
-            (
-                jnp.full_like(self.fitness, -jnp.inf),
-                jnp.zeros_like(self.descriptors),
-                jax.tree.map(jnp.zeros_like, self.genotypes),
-                jax.tree.map(jnp.zeros_like, self.extras),
-            ),
-        )
         # Without the barrier XLA constant-folds the empty archive's capacity x capacity
         # crowding at compile time (seconds, and an alarm on stderr).
-        emptied = jax.lax.optimization_barrier(emptied)
-        return emptied._insert(self.genotypes, descriptors, self.fitness, self.extras)[0]
+        empty = jax.lax.optimization_barrier(emptied(self))
+        return empty._insert(self.genotypes, descriptors, self.fitness, self.extras)[0]
 
     def sample(self, n: int, *, key: Key) -> Genotypes:
         """``n`` elites drawn uniformly (with replacement) among the filled slots."""
-        filled = self.filled
-        weights = jnp.where(jnp.any(filled), filled, True).astype(self.fitness.dtype)
-        index = jax.random.choice(key, self.size, (n,), p=weights / jnp.sum(weights))
-        return jax.tree.map(lambda leaf: leaf[index], self.genotypes)
+        return sample_elites(self.fitness, self.genotypes, n, key=key)
 
     def metrics(self, offset: float) -> dict[str, Float[Array, ""]]:
         """Max and mean fitness, QD score (sum of fitness - offset), coverage (filled / capacity),
         ``threshold`` (``l``) and ``archive_size`` (the filled count)."""
-        filled = self.filled
-        count = jnp.sum(filled).astype(self.fitness.dtype)
-        total = jnp.sum(jnp.where(filled, self.fitness, 0.0))
-        return {
-            "max_fitness": jnp.max(self.fitness),
-            "mean_fitness": jnp.where(count > 0, total / jnp.maximum(count, 1.0), jnp.nan),
-            "qd_score": jnp.sum(jnp.where(filled, self.fitness - offset, 0.0)),
-            "coverage": count / self.size,
-            "threshold": self.threshold,
-            "archive_size": count,
-        }
+        count = jnp.sum(self.filled).astype(self.fitness.dtype)
+        return elite_metrics(self.fitness, offset) | {"threshold": self.threshold, "archive_size": count}
 
 
 class UnstructuredArchiveConfig(ArchiveConfig):
