@@ -97,6 +97,11 @@ class Experiment(BaseModel):
             )
         return self
 
+    def for_seed(self, seed: int) -> Experiment:
+        """This experiment with ``seed``, writing to ``output_dir/seed<k>`` (what ``run_seeds`` runs)."""
+        output_dir = None if self.output_dir is None else self.output_dir / f"seed{seed}"
+        return self.model_copy(update={"seed": seed, "output_dir": output_dir})
+
     @classmethod
     def from_file(cls, path: str | Path) -> Experiment:
         """Load and validate a YAML or JSON file."""

@@ -86,17 +86,7 @@ def run_seeds(
     batches share one built env.
     """
     env = experiment.env.build()
-    copies = [
-        experiment.model_copy(
-            update={
-                "seed": seed,
-                "output_dir": None
-                if experiment.output_dir is None
-                else experiment.output_dir / f"seed{seed}",
-            }
-        )
-        for seed in seeds
-    ]
+    copies = [experiment.for_seed(seed) for seed in seeds]
     if parallel is None:
         parallel = min(seeds_that_fit(experiment, env), len(seeds))
         devices = len(jax.local_devices())

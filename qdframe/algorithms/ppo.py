@@ -152,19 +152,7 @@ class PPOConfig(AlgorithmConfig):
         if seeds is None:
             return [self._run(experiment, env, progress=progress, overwrite=overwrite)]
         return [
-            self._run(
-                experiment.model_copy(
-                    update={
-                        "seed": seed,
-                        "output_dir": None
-                        if experiment.output_dir is None
-                        else experiment.output_dir / f"seed{seed}",
-                    }
-                ),
-                env,
-                progress=progress,
-                overwrite=overwrite,
-            )
+            self._run(experiment.for_seed(seed), env, progress=progress, overwrite=overwrite)
             for seed in seeds
         ]
 
