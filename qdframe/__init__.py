@@ -1,5 +1,10 @@
 """qdframe: typed, modular Quality-Diversity for reinforcement learning in JAX."""
 
+from ._quiet_imports import import_mujoco_quietly
+
+import_mujoco_quietly()  # before anything imports Brax
+
+# ruff: noqa: E402
 from .experiment import Experiment
 from .map_elites import MAPElites, QDState
 from .protocols import Archive, Descriptor, Emitter, Env, Scorer

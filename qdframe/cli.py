@@ -41,12 +41,23 @@ def load_raw(config: str) -> dict[str, Any]:
         raise SystemExit(
             f"error: {config!r} is neither a file nor a preset; presets: {', '.join(preset_names())}"
         )
-    raw = yaml.safe_load(text)
+    raw = read_yaml(text, config)
     if not isinstance(raw, dict):
         raise SystemExit(
             f"error: {config} must hold a mapping of Experiment fields, got {type(raw).__name__}"
         )
     return raw
+
+
+def read_yaml(text: str, source: str | Path) -> Any:
+    """Parse YAML; a syntax error exits with one line naming ``source`` and the line and column."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(source)
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise SystemExit(f"error: {where}: invalid YAML: {problem}") from None
 
 
 def apply_override(raw: dict[str, Any], assignment: str) -> None:

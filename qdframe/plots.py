@@ -1,5 +1,8 @@
 """Plots written by every run (progress, the arena with elite paths, 2-D archives) and by reports.
 
+Every figure is a `matplotlib.figure.Figure` saved straight to a file, never a pyplot
+figure: importing qdframe leaves matplotlib's backend and pyplot's state as the user set them.
+
 The report's figures compare methods over finished runs: best fitness over the
 budget, the paper's figure 9 (Mann-Whitney p-values) and figure 10 (min-max-scaled
 best fitness as box plots).
@@ -11,21 +14,21 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import matplotlib
+import matplotlib as mpl
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.cm import ScalarMappable  # noqa: E402
-from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
-
-from .types import Layout  # noqa: E402
+from .types import Layout
 
 
 def plot_progress(metrics: Mapping[str, np.ndarray], solved_threshold: float, path: Path) -> None:
     """Best fitness (with the task's solved threshold) and coverage over generations."""
-    figure, (best, coverage) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
+    figure = Figure(figsize=(10, 3.8), layout="constrained")
+    best, coverage = figure.subplots(1, 2)
     generation = metrics["generation"]
     best.plot(generation, metrics["max_fitness"], color="tab:blue", label="best fitness")
     best.axhline(solved_threshold, color="tab:green", linestyle="--", label=f"solved ({solved_threshold:g})")
@@ -40,7 +43,6 @@ def plot_progress(metrics: Mapping[str, np.ndarray], solved_threshold: float, pa
     for axes in (best, coverage):
         axes.grid(alpha=0.3)
     figure.savefig(path, dpi=120)
-    plt.close(figure)
 
 
 def plot_arena(
@@ -53,7 +55,8 @@ def plot_arena(
     best_label: str = "best elite",
 ) -> None:
     """The arena from above: walls, goal, every elite's path (grey) and the best (red)."""
-    figure, axes = plt.subplots(figsize=(5.5, 5.5), constrained_layout=True)
+    figure = Figure(figsize=(5.5, 5.5), layout="constrained")
+    axes = figure.subplots()
     x_min, x_max, y_min, y_max = layout.bounds
     for trajectory in paths:
         axes.plot(trajectory[:, 0], trajectory[:, 1], color="0.55", alpha=0.35, linewidth=0.7)
@@ -83,14 +86,14 @@ def plot_arena(
     )
     axes.legend(loc="lower right")
     figure.savefig(path, dpi=120)
-    plt.close(figure)
 
 
 def plot_archive(
     descriptors: np.ndarray, fitness: np.ndarray, lower: np.ndarray, upper: np.ndarray, path: Path
 ) -> None:
     """The elites of a 2-D descriptor space, coloured by fitness (e.g. Walker 2D's foot contacts)."""
-    figure, axes = plt.subplots(figsize=(5.5, 4.8), constrained_layout=True)
+    figure = Figure(figsize=(5.5, 4.8), layout="constrained")
+    axes = figure.subplots()
     points = axes.scatter(descriptors[:, 0], descriptors[:, 1], c=fitness, cmap="viridis", s=14)
     figure.colorbar(points, ax=axes, label="fitness")
     axes.set(
@@ -102,7 +105,6 @@ def plot_archive(
     )
     axes.grid(alpha=0.3)
     figure.savefig(path, dpi=120)
-    plt.close(figure)
 
 
 def plot_best_over_seeds(
@@ -118,7 +120,8 @@ def plot_best_over_seeds(
     ``curves`` maps a method to ``(x, best)`` with ``best`` of shape ``seeds x len(x)``; ``x``
     is the generation unless ``xlabel`` says otherwise (a report's transitions).
     """
-    figure, axes = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
+    figure = Figure(figsize=(7, 4.2), layout="constrained")
+    axes = figure.subplots()
     for name, (generation, best) in curves.items():
         mean = best.mean(axis=0)
         error = (
@@ -132,20 +135,18 @@ def plot_best_over_seeds(
     axes.grid(alpha=0.3)
     axes.legend(loc="best", fontsize="small")
     figure.savefig(path, dpi=120)
-    plt.close(figure)
 
 
 SIGNIFICANCE_LEVELS = (0.001, 0.01, 0.05)
 """The p-value bounds that `plot_p_values` tells apart (and the report's stars: ***, **, *)."""
 
 
-def _panels(count: int, width: float, height: float) -> tuple[plt.Figure, list[plt.Axes]]:
+def _panels(count: int, width: float, height: float) -> tuple[Figure, list[Axes]]:
     """A figure of ``count`` panels, two per row, the spare ones hidden."""
     columns = min(count, 2)
     rows = math.ceil(count / columns)
-    figure, grid = plt.subplots(
-        rows, columns, figsize=(width * columns, height * rows), constrained_layout=True, squeeze=False
-    )
+    figure = Figure(figsize=(width * columns, height * rows), layout="constrained")
+    grid = figure.subplots(rows, columns, squeeze=False)
     panels = list(grid.ravel())
     for spare in panels[count:]:
         spare.set_visible(False)
@@ -159,7 +160,7 @@ def plot_p_values(p_values: Mapping[str, tuple[Sequence[str], np.ndarray]], path
     p-values (NaN on the diagonal). Colours change at `SIGNIFICANCE_LEVELS`, so a
     cell's level reads off the colour bar; every cell also shows its value.
     """
-    diverging = plt.get_cmap("RdYlGn")
+    diverging = mpl.colormaps["RdYlGn"]
     colours = ListedColormap([diverging(0.95), diverging(0.8), diverging(0.65), diverging(0.12)])
     colours = colours.with_extremes(bad="0.9")
     bounds = (0.0, *SIGNIFICANCE_LEVELS, 1.0)
@@ -187,7 +188,6 @@ def plot_p_values(p_values: Mapping[str, tuple[Sequence[str], np.ndarray]], path
     colour_bar.set_label("p (two-sided Mann-Whitney U)")
     colour_bar.ax.set_yticklabels([f"{bound:g}" for bound in bounds])
     figure.savefig(path, dpi=120)
-    plt.close(figure)
 
 
 def plot_scaled_best(scaled: Mapping[str, Mapping[str, np.ndarray]], path: Path) -> None:
@@ -208,4 +208,3 @@ def plot_scaled_best(scaled: Mapping[str, Mapping[str, np.ndarray]], path: Path)
         axes.set(ylim=(-0.05, 1.05), ylabel="scaled best fitness", title=task)
         axes.grid(alpha=0.3, axis="y")
     figure.savefig(path, dpi=120)
-    plt.close(figure)

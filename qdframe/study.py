@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -33,7 +32,7 @@ from pydantic import (
 from tqdm.auto import tqdm
 
 from .checkpoint import checkpoints
-from .cli import apply_override, format_validation_error, load_raw, parse_seeds
+from .cli import apply_override, format_validation_error, load_raw, parse_seeds, read_yaml
 from .experiment import Experiment
 
 PLAN = "study.json"
@@ -98,7 +97,7 @@ class StudySpec(BaseModel):
     @classmethod
     def from_file(cls, path: str | Path) -> StudySpec:
         """Load and validate a study's YAML file."""
-        return cls.model_validate(yaml.safe_load(Path(path).read_text()))
+        return cls.model_validate(read_yaml(Path(path).read_text(), path))
 
 
 @dataclass(frozen=True)

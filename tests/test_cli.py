@@ -62,6 +62,17 @@ def test_unknown_config_names_the_presets():
         load_raw("no-such-preset")
 
 
+@pytest.mark.parametrize("command", ["run", "study"])
+def test_a_yaml_syntax_error_is_one_line_naming_the_file_and_line(command, tmp_path):
+    config = tmp_path / "broken.yaml"
+    config.write_text("env: {name: point-maze}\nbatch_size: [8\ngenerations: 2\n")
+    with pytest.raises(SystemExit) as exit_:
+        main([command, str(config)])
+    message = str(exit_.value.code)
+    assert message.startswith(f"error: {config}:3:") and "invalid YAML" in message
+    assert "\n" not in message
+
+
 def test_list_prints_every_component_by_protocol(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
