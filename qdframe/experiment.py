@@ -25,7 +25,7 @@ from pydantic import (
     model_validator,
 )
 
-from .map_elites import MAPElites, QDState
+from .map_elites import MAPElites, QDState, policy_keys
 from .protocols import Archive, Descriptor, Env, Scorer
 from .registry import components, lookup
 from .types import Genotypes
@@ -181,7 +181,8 @@ def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotyp
     """
     if not descriptor.learned:
         return {}
-    features = jax.eval_shape(lambda: descriptor.features(scorer(population, key=jax.random.key(0))[1]))
+    keys = policy_keys(jax.random.key(0), population)
+    features = jax.eval_shape(lambda: descriptor.features(scorer(population, keys=keys)[1]))
     return jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), features)
 
 

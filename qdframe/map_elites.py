@@ -12,10 +12,14 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jax.sharding import Mesh, PartitionSpec
 from jaxtyping import Array, Float, Int, PyTree
 
 from .protocols import Archive, Descriptor, Emitter, Scorer
-from .types import Evaluation, Fitness, Genotypes, Key, Rollout
+from .types import Descriptors, Evaluation, Fitness, Genotypes, Key, Rollout
+
+POPULATION = "population"
+"""The mesh axis a batch of offspring is split along (`MAPElites.mesh`)."""
 
 
 class QDState(eqx.Module):
@@ -31,13 +35,18 @@ class QDState(eqx.Module):
 class MAPElites(eqx.Module):
     """MAP-Elites over any scorer, descriptor, archive and emitter.
 
-    ``fitness_offset`` is the task's offset for the QD score.
+    ``fitness_offset`` is the task's offset for the QD score. With a ``mesh``,
+    each of its devices scores and describes its share of every batch (along
+    `POPULATION`, no communication) and insertion then sees the whole batch; the
+    result does not depend on the device count, since every policy's
+    randomness comes from its own key.
     """
 
     scorer: Scorer
     descriptor: Descriptor
     emitter: Emitter
     fitness_offset: float = eqx.field(static=True)
+    mesh: Mesh | None = eqx.field(static=True, default=None)
 
     def init(self, archive: Archive, genotypes: Genotypes, *, key: Key) -> QDState:
         """Score an initial population, train the descriptor on it, describe and insert it.
@@ -49,12 +58,10 @@ class MAPElites(eqx.Module):
         # Six keys, as when a ``tell`` followed ``init``: the fifth is unused, so
         # that the loop's key, and runs whose emitter learns nothing, stay as they were.
         descriptor_key, emitter_key, score_key, describe_key, _, key = jax.random.split(key, 6)
-        fitness, rollout = self.scorer(genotypes, key=score_key)
-        features = self.descriptor.features(rollout)
+        fitness, rollout, features = self.score(genotypes, key=score_key)
         descriptor_state = self.descriptor.init(features, key=descriptor_key)
-        archive, evaluation = self.insert(
-            archive, genotypes, fitness, rollout, features, descriptor_state, key=describe_key
-        )
+        descriptors = self.describe(descriptor_state, rollout, key=describe_key)
+        archive, evaluation = self.insert(archive, genotypes, fitness, rollout, features, descriptors)
         return QDState(
             archive=archive,
             emitter_state=self.emitter.init(archive, evaluation, key=emitter_key),
@@ -73,16 +80,9 @@ class MAPElites(eqx.Module):
         """
         key, ask_key, score_key, describe_key, update_key, tell_key = jax.random.split(state.key, 6)
         offspring = self.emitter.ask(state.emitter_state, state.archive, key=ask_key)
-        fitness, rollout = self.scorer(offspring, key=score_key)
-        archive, evaluation = self.insert(
-            state.archive,
-            offspring,
-            fitness,
-            rollout,
-            self.descriptor.features(rollout),
-            state.descriptor_state,
-            key=describe_key,
-        )
+        fitness, rollout, features = self.score(offspring, key=score_key)
+        descriptors = self.describe(state.descriptor_state, rollout, key=describe_key)
+        archive, evaluation = self.insert(state.archive, offspring, fitness, rollout, features, descriptors)
         descriptor_state = state.descriptor_state
         if self.descriptor.learned:
             descriptor_state, changed = self.descriptor.update(
@@ -103,6 +103,40 @@ class MAPElites(eqx.Module):
         rejected = jnp.sum(~finite).astype(jnp.float32)
         return state, archive.metrics(self.fitness_offset) | {"rejected": rejected}
 
+    def score(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Rollout, PyTree]:
+        """Fitness, rollout and the descriptor's ``features`` of ``genotypes``, one key per policy."""
+
+        def share(genotypes: Genotypes, keys: jax.Array) -> tuple[Fitness, Rollout, PyTree]:
+            fitness, rollout = self.scorer(genotypes, keys=keys)
+            return fitness, rollout, self.descriptor.features(rollout)
+
+        return self._per_device(share)(genotypes, policy_keys(key, genotypes))
+
+    def describe(self, descriptor_state: PyTree, rollout: Rollout, *, key: Key) -> Descriptors:
+        """Descriptors of a scored batch's ``rollout``, one key per policy."""
+
+        def share(rollout: Rollout, keys: jax.Array, state: PyTree) -> Descriptors:
+            return self.descriptor(state, rollout, keys=keys)
+
+        keys = jax.random.split(key, rollout.observations.shape[0] // rollout.repeats)
+        return self._per_device(share, replicated=1)(rollout, keys, descriptor_state)
+
+    def _per_device(self, share, replicated: int = 0):
+        """``share`` as it runs here: alone, or on each device of ``mesh`` for its part of the batch.
+
+        The arguments are split along their leading (policy) axis, but for the
+        last ``replicated`` ones, which every device sees whole.
+        """
+        if self.mesh is None:
+            return share
+        split, whole = PartitionSpec(POPULATION), PartitionSpec()
+
+        def sharded(*arguments):
+            specs = tuple(split if i < len(arguments) - replicated else whole for i in range(len(arguments)))
+            return jax.shard_map(share, mesh=self.mesh, in_specs=specs, out_specs=split)(*arguments)
+
+        return sharded
+
     def insert(
         self,
         archive: Archive,
@@ -110,12 +144,9 @@ class MAPElites(eqx.Module):
         fitness: Fitness,
         rollout: Rollout,
         features: PyTree,
-        descriptor_state: PyTree,
-        *,
-        key: Key,
+        descriptors: Descriptors,
     ) -> tuple[Archive, Evaluation]:
-        """Describe scored ``genotypes`` and insert them with their ``features``; how they fared."""
-        descriptors = self.descriptor(descriptor_state, rollout, key=key)
+        """Insert scored and described ``genotypes`` with their ``features``; how they fared."""
         archive, status, improvement = archive.add(genotypes, descriptors, fitness, features)
         return archive, Evaluation(genotypes, fitness, descriptors, rollout, status, improvement)
 
@@ -128,6 +159,11 @@ class MAPElites(eqx.Module):
     ) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
         """``generations`` generations in one ``lax.scan``; metrics stacked per generation."""
         return jax.lax.scan(lambda s, _: self.step(s), state, length=generations)
+
+
+def policy_keys(key: Key, genotypes: Genotypes) -> jax.Array:
+    """One key per policy of ``genotypes``."""
+    return jax.random.split(key, jax.tree.leaves(genotypes)[0].shape[0])
 
 
 run_compiled = eqx.filter_jit(MAPElites.run, donate="all-except-first")

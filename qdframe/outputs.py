@@ -13,6 +13,7 @@ import numpy as np
 
 from .archive_io import save_archive
 from .checkpoint import checkpoints
+from .map_elites import policy_keys
 from .plots import plot_archive, plot_arena, plot_progress
 from .spaces import Box
 from .types import Genotypes, Key, Rollout
@@ -107,4 +108,4 @@ def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list
 
 @eqx.filter_jit
 def _replay(scorer: Scorer, genotypes: Genotypes, key: Key) -> Rollout:
-    return scorer(genotypes, key=key)[1]
+    return scorer(genotypes, keys=policy_keys(key, genotypes))[1]

@@ -24,6 +24,7 @@ from .types import (
     Genotypes,
     Improvement,
     Key,
+    Keys,
     Layout,
     Rollout,
 )
@@ -109,8 +110,8 @@ class Env(Protocol):
 class Scorer(Protocol):
     """Evaluates a population: fitness per policy and everything the rollout saw."""
 
-    def __call__(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Rollout]:
-        """Fitness of each policy and the `Rollout` it produced."""
+    def __call__(self, genotypes: Genotypes, *, keys: Keys) -> tuple[Fitness, Rollout]:
+        """Fitness of each policy and the `Rollout` it produced; ``keys`` has one key per policy."""
         ...
 
 
@@ -155,8 +156,8 @@ class Descriptor(Protocol):
         """
         ...
 
-    def __call__(self, state: PyTree, rollout: Rollout, *, key: Key) -> Descriptors:
-        """One descriptor per policy (``rollout.repeats`` rollouts each)."""
+    def __call__(self, state: PyTree, rollout: Rollout, *, keys: Keys) -> Descriptors:
+        """One descriptor per policy (``rollout.repeats`` rollouts each); ``keys`` has one key per policy."""
         ...
 
     def describe(self, state: PyTree, features: PyTree) -> Descriptors:

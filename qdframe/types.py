@@ -16,9 +16,14 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int, PRNGKeyArray, PyTree
+from jaxtyping import Key as KeyArray
 
 Key: TypeAlias = PRNGKeyArray
 """A JAX random key (typed or raw ``uint32[2]``)."""
+
+Keys: TypeAlias = KeyArray[Array, " batch"]
+"""One typed key per policy: its randomness is its own, whichever policies are computed beside it
+(on one device or split over several), so results do not depend on how a batch is split."""
 
 Genotypes: TypeAlias = PyTree[Array]
 """A population: any pytree of arrays whose leaves share a leading batch axis."""

@@ -48,6 +48,7 @@ from qdframe import Experiment
 from qdframe.cli import COMPILE_CACHE, load_raw, use_compile_cache
 from qdframe.descriptors.foot_contact import FootContactConfig
 from qdframe.envs.walker2d import Walker2DConfig
+from qdframe.map_elites import policy_keys
 from qdframe.scorers.rollout import RolloutScorer, RolloutScorerConfig
 from qdframe.types import Rollout
 
@@ -168,7 +169,7 @@ def mlp_rollouts(env, policies: int, seed: int) -> Rollout:
     make = Experiment.model_validate(load_raw("walker2d-occupancy")).policy.build(env)
     population = eqx.filter_vmap(make)(jax.random.split(population_key, policies))
     scorer = RolloutScorerConfig().build(env, key=start_key(seed))
-    return eqx.filter_jit(scorer)(population, key=jax.random.key(0))[1]
+    return eqx.filter_jit(scorer)(population, keys=policy_keys(jax.random.key(0), population))[1]
 
 
 def summary(env, rollout: Rollout) -> dict[str, np.ndarray]:
@@ -177,7 +178,13 @@ def summary(env, rollout: Rollout) -> dict[str, np.ndarray]:
     return {
         "return": np.asarray(rollout.returns),
         "length": np.asarray(rollout.lengths),
-        "feet": np.asarray(descriptor(None, rollout, key=jax.random.key(0))),
+        "feet": np.asarray(
+            descriptor(
+                None,
+                rollout,
+                keys=jax.random.split(jax.random.key(0), len(rollout.final_observations) // rollout.repeats),
+            )
+        ),
         "x": np.asarray(rollout.at_last_valid_step(rollout.extras["position"])[:, 0]),
     }
 
@@ -252,7 +259,9 @@ def smoke_runs(backends: list[str], generations: int, episode: int, seeds: list[
             carried = []
             for other, env in envs.items():
                 scorer = RolloutScorer(env=env, start_key=start_key(seed))
-                fitness = np.asarray(eqx.filter_jit(scorer)(elites, key=jax.random.key(0))[0])
+                fitness = np.asarray(
+                    eqx.filter_jit(scorer)(elites, keys=policy_keys(jax.random.key(0), elites))[0]
+                )
                 carried.append((other, fitness.max(), fitness.mean()))
             row = (backend, seed, result.best_fitness, float(result.metrics["coverage"][-1]), per_generation)
             table.append((*row, total, carried))

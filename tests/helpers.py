@@ -1,5 +1,6 @@
 """Small builders shared by the tests."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -46,4 +47,13 @@ def make_evaluation(genotypes, rollout, *, fitness=None, descriptors=None, statu
         rollout=rollout,
         status=jnp.zeros(policies, jnp.int32) if status is None else jnp.asarray(status, dtype=jnp.int32),
         improvement=fitness,
+    )
+
+
+def describe(descriptor, rollout: Rollout, state=None):
+    """``descriptor``'s descriptors of ``rollout``, one key per policy drawn from key 0."""
+    return descriptor(
+        state,
+        rollout,
+        keys=jax.random.split(jax.random.key(0), len(rollout.final_observations) // rollout.repeats),
     )

@@ -21,7 +21,7 @@ from qdframe.descriptors.snapshots import Snapshots, SnapshotsConfig
 from qdframe.envs.point_maze import PointMaze
 from qdframe.spaces import Box, Simplex
 
-from helpers import make_rollout, prefix_mask
+from helpers import describe, make_rollout, prefix_mask
 
 KEY = jax.random.key(0)
 UNBOUNDED = ((-math.inf, -math.inf), (math.inf, math.inf))
@@ -46,7 +46,7 @@ def test_occupancy_counts_valid_steps_in_their_nearest_bin():
     observations = np.array([[[-2.0, -2.0], [2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]]])
     mask = prefix_mask([4], 5)  # the last step is past done and must not count
     rollout = make_rollout(observations, np.zeros((1, 5, 2)), mask)
-    histogram = corner_bins()(None, rollout, key=KEY)
+    histogram = describe(corner_bins(), rollout)
     np.testing.assert_allclose(histogram, [[0.25, 0.5, 0.0, 0.25]])
 
 
@@ -54,7 +54,7 @@ def test_occupancy_squashes_unbounded_coordinates_with_tanh_before_binning():
     # atanh(0.45) ~ 0.48: squashed it sits closer to 0.5 than to -0.5; unsquashed 3.0 also does.
     observations = np.array([[[0.48, 0.48], [-3.0, 3.0]]])
     rollout = make_rollout(observations, np.zeros((1, 2, 2)), np.ones((1, 2)))
-    np.testing.assert_allclose(corner_bins()(None, rollout, key=KEY), [[0.0, 0.0, 0.5, 0.5]])
+    np.testing.assert_allclose(describe(corner_bins(), rollout), [[0.0, 0.0, 0.5, 0.5]])
 
 
 class ThreeActions(PointMaze):
@@ -114,7 +114,7 @@ def test_point_maze_pairs_reach_the_outer_bins_unless_all_are_squashed(squash):
     descriptor = eqx.tree_at(lambda d: d.bins, descriptor, jnp.stack([0.6 * corner, corner]))
     rollout = corner_run()
     assert np.asarray(rollout.observations)[0, -1].tolist() == [1.0, -1.0]  # the corner was reached
-    inner, outer = np.asarray(descriptor(None, rollout, key=KEY))[0]
+    inner, outer = np.asarray(describe(descriptor, rollout))[0]
     if squash == "all":
         assert outer == 0.0
     else:
@@ -151,7 +151,7 @@ def test_occupancy_pools_repeats_before_normalising():
     )  # policy 0, repeats 0 and 1
     mask = np.array([[True, True], [True, False]])
     rollout = make_rollout(observations, np.zeros((2, 2, 2)), mask, repeats=2)
-    histogram = corner_bins()(None, rollout, key=KEY)
+    histogram = describe(corner_bins(), rollout)
     # 2 valid steps in bin 0 and 1 in bin 3: pooled over 3 valid steps.
     np.testing.assert_allclose(histogram, [[2 / 3, 0.0, 0.0, 1 / 3]], rtol=1e-6)
 
@@ -166,7 +166,7 @@ def test_occupancy_pools_repeats_before_normalising():
 def test_occupancy_is_a_distribution_over_bins(squash, observations, actions, lengths):
     descriptor = OccupancyConfig(bins=16, samples=200, squash=squash).build(HalfBounded(), key=KEY)
     rollout = make_rollout(observations, actions, prefix_mask(lengths, 7))
-    histogram = np.asarray(descriptor(None, rollout, key=KEY))
+    histogram = np.asarray(describe(descriptor, rollout))
     assert histogram.shape == (3, 16)
     assert (histogram >= 0).all()
     np.testing.assert_allclose(histogram.sum(axis=1), 1.0, rtol=1e-5)
@@ -180,7 +180,7 @@ def test_last_position_is_the_position_at_the_last_valid_step_clipped():
     mask = prefix_mask([2, 2], 3)
     rollout = make_rollout(np.zeros((2, 3, 2)), np.zeros((2, 3, 2)), mask, positions=positions)
     descriptor = LastPosition(space=Box(-jnp.ones(2), jnp.ones(2)))
-    np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [[0.3, 0.4], [1.0, -1.0]])
+    np.testing.assert_allclose(describe(descriptor, rollout), [[0.3, 0.4], [1.0, -1.0]])
 
 
 def feet_rollout(feet, lengths, repeats=1):
@@ -194,11 +194,9 @@ def test_foot_contact_is_the_fraction_of_valid_steps_each_foot_touches():
     # Two feet, four steps; the second rollout's last two steps are invalid and must not count.
     feet = [[[1, 0], [1, 1], [0, 1], [0, 1]], [[1, 1], [0, 1], [1, 1], [1, 1]]]
     descriptor = FootContact(space=Box(jnp.zeros(2), jnp.ones(2)))
-    np.testing.assert_allclose(
-        descriptor(None, feet_rollout(feet, [4, 2]), key=KEY), [[0.5, 0.75], [0.5, 1.0]]
-    )
+    np.testing.assert_allclose(describe(descriptor, feet_rollout(feet, [4, 2])), [[0.5, 0.75], [0.5, 1.0]])
     # Repeats pool their valid steps: (2 + 1) / (4 + 2) and (3 + 2) / 6.
-    pooled = descriptor(None, feet_rollout(feet, [4, 2], repeats=2), key=KEY)
+    pooled = describe(descriptor, feet_rollout(feet, [4, 2], repeats=2))
     np.testing.assert_allclose(pooled, [[3 / 6, 5 / 6]], rtol=1e-6)
 
 
@@ -209,7 +207,7 @@ def test_foot_contact_is_the_fraction_of_valid_steps_each_foot_touches():
 )
 def test_foot_contact_lies_in_the_unit_box(feet, lengths):
     descriptor = FootContact(space=Box(jnp.zeros(2), jnp.ones(2)))
-    values = np.asarray(descriptor(None, feet_rollout(feet, lengths), key=KEY))
+    values = np.asarray(describe(descriptor, feet_rollout(feet, lengths)))
     assert values.shape == (3, 2) and (values >= 0).all() and (values <= 1).all()
 
 
@@ -225,7 +223,7 @@ def test_snapshots_take_evenly_spaced_valid_states_ending_with_the_final_one():
     descriptor = Snapshots(n=3, bounds=((-np.inf,) * 2, (np.inf,) * 2))
     # 6 valid steps: the states after steps 1, 3 and 5 (= observations 2, 4 and 6).
     expected = np.tanh(np.array([[0.2, -0.2, 0.4, -0.4, 0.6, -0.6]]))
-    np.testing.assert_allclose(descriptor(None, rollout, key=KEY), expected, rtol=1e-6)
+    np.testing.assert_allclose(describe(descriptor, rollout), expected, rtol=1e-6)
     assert descriptor.size == 6
 
 
@@ -237,20 +235,23 @@ def test_snapshots_squash_only_what_the_task_leaves_unbounded(squash, expected):
     # x bounded in [-1, 1] is kept; y bounded in [-2, 2] is halved; under 'all', tanh on both.
     rollout = make_rollout(np.full((1, 4, 2), [0.9, -0.9], np.float32), np.zeros((1, 4, 2)), np.ones((1, 4)))
     descriptor = Snapshots(n=1, bounds=((-1.0, -2.0), (1.0, 2.0)), squash=squash)
-    np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [expected], rtol=1e-6)
+    np.testing.assert_allclose(describe(descriptor, rollout), [expected], rtol=1e-6)
 
 
 def test_snapshots_read_point_maze_bounds_and_keep_its_positions():
     descriptor = SnapshotsConfig(n=2).build(PointMaze(), key=KEY)
     rollout = make_rollout(np.full((1, 4, 2), 0.95, np.float32), np.zeros((1, 4, 2)), np.ones((1, 4)))
-    np.testing.assert_allclose(descriptor(None, rollout, key=KEY), [[0.95] * 4], rtol=1e-6)
+    np.testing.assert_allclose(describe(descriptor, rollout), [[0.95] * 4], rtol=1e-6)
 
 
 def test_random_niche_ignores_behaviour_and_is_uniform():
     rollout = make_rollout(np.zeros((4000, 2, 2)), np.zeros((4000, 2, 2)), np.ones((4000, 2)))
-    values = np.asarray(RandomNiche(k=2)(None, rollout, key=KEY))
+    values = np.asarray(RandomNiche(k=2)(None, rollout, keys=jax.random.split(KEY, 4000)))
     assert values.shape == (4000, 2)
     assert values.min() >= 0 and values.max() <= 1
     np.testing.assert_allclose(values.mean(axis=0), 0.5, atol=0.02)
-    other = np.asarray(RandomNiche(k=2)(None, rollout, key=jax.random.key(1)))
+    other = np.asarray(RandomNiche(k=2)(None, rollout, keys=jax.random.split(jax.random.key(1), 4000)))
     assert not np.allclose(values, other)
+    # a policy's niche comes from its own key, whatever is drawn beside it
+    alone = RandomNiche(k=2)(None, rollout, keys=jax.random.split(KEY, 4000)[7:8])
+    np.testing.assert_array_equal(alone[0], values[7])

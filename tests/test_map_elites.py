@@ -13,7 +13,7 @@ from qdframe.archives import NEW_NICHE, CVTArchive
 from qdframe.cvt import kmeans_centroids
 from qdframe.emitters import IsoLine
 from qdframe.experiment import features_example
-from qdframe.map_elites import run_compiled
+from qdframe.map_elites import policy_keys, run_compiled
 from qdframe.spaces import Box
 
 EXPERIMENT = Experiment.model_validate(
@@ -75,8 +75,8 @@ class HalfNaN(eqx.Module):
 
     inner: eqx.Module
 
-    def __call__(self, genotypes, *, key):
-        fitness, rollout = self.inner(genotypes, key=key)
+    def __call__(self, genotypes, *, keys):
+        fitness, rollout = self.inner(genotypes, keys=keys)
         return fitness.at[::2].set(jnp.nan), rollout
 
 
@@ -158,7 +158,7 @@ class Recentred(eqx.Module):
     def describe(self, state, features):
         return 20.0 * (features["final"] - state["centre"][None, :]) * (1.0 - state["generation"] / 100.0)
 
-    def __call__(self, state, rollout, *, key):
+    def __call__(self, state, rollout, *, keys):
         return self.describe(state, self.features(rollout))
 
     def update(self, state, archive, evaluation, *, generation, key):
@@ -185,7 +185,9 @@ def test_a_learned_descriptor_describes_the_initial_population_trained_and_redes
         algorithm, CVTArchive(centroids, genotype, extras), population, key=jax.random.key(1)
     )
     # The initial population is described by the state trained on it, not by an untrained one.
-    final = descriptor.features(algorithm.scorer(population, key=jax.random.key(0))[1])["final"]
+    final = descriptor.features(
+        algorithm.scorer(population, keys=policy_keys(jax.random.key(0), population))[1]
+    )["final"]
     np.testing.assert_allclose(state.descriptor_state["centre"], jnp.mean(final, axis=0), rtol=1e-6)
     assert float(jnp.max(jnp.abs(state.descriptor_state["centre"]))) > 1e-3
     archive = state.archive

@@ -30,7 +30,7 @@ from qdframe.protocols import Descriptor
 from qdframe.spaces import Box
 from qdframe.types import Rollout
 
-from helpers import make_evaluation
+from helpers import describe, make_evaluation
 
 PLUGIN = Path(__file__).resolve().parents[1] / "plugins" / "qdframe-example"
 TIMEOUT = 600
@@ -144,7 +144,7 @@ def test_mean_position_averages_valid_steps_and_repeats(monkeypatch: pytest.Monk
     )
     assert descriptor.features(rollout) == {}
     state = descriptor.init({}, key=jax.random.key(1))
-    values = descriptor(state, rollout, key=jax.random.key(2))
+    values = describe(descriptor, rollout, state)
     np.testing.assert_allclose(values, [[0.25, 0.3], [-1.0, 0.5]], rtol=1e-6)
     archive = CVTArchive(jnp.eye(2), {"w": jnp.zeros(1)})
     state, changed = descriptor.update(

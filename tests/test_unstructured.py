@@ -320,7 +320,7 @@ class Latent(AbstractFixedDescriptor):
 
     space: Unbounded
 
-    def __call__(self, state, rollout, *, key):
+    def __call__(self, state, rollout, *, keys):
         return jnp.zeros((rollout.observations.shape[0] // rollout.repeats, self.size))
 
 

@@ -25,6 +25,7 @@ from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_
 from tqdm.auto import tqdm
 
 from ..config import AlgorithmConfig
+from ..map_elites import policy_keys
 from ._brax_compat import brax_numpy, replicated_shim
 
 if TYPE_CHECKING:
@@ -237,7 +238,8 @@ class PPOConfig(AlgorithmConfig):
 @eqx.filter_jit
 def _score(scorer: Scorer, policy: BraxPolicy) -> tuple:
     """``scorer`` on the one policy: its fitness (shape ``(1,)``) and `Rollout`."""
-    return scorer(jax.tree.map(lambda leaf: leaf[None], policy), key=jax.random.key(0))
+    population = jax.tree.map(lambda leaf: leaf[None], policy)
+    return scorer(population, keys=policy_keys(jax.random.key(0), population))
 
 
 def _write_results(

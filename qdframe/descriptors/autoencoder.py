@@ -15,7 +15,7 @@ from ..config import DescriptorConfig
 from ..optimise import adam_step
 from ..protocols import Archive, Env
 from ..spaces import Unbounded
-from ..types import Descriptors, Evaluation, Key, Rollout
+from ..types import Descriptors, Evaluation, Key, Keys, Rollout
 from ._autoencoders import AbstractAutoencoder, LSTMAutoencoder, MLPAutoencoder
 
 Inputs = Literal["observations", "observations-and-position", "position"]
@@ -99,7 +99,7 @@ class Autoencoder(eqx.Module):
         network = self._network(state.network)
         return jax.vmap(network.encode)(self._normalised(state, features["observations"]))
 
-    def __call__(self, state: AutoencoderState, rollout: Rollout, *, key: Key) -> Descriptors:
+    def __call__(self, state: AutoencoderState, rollout: Rollout, *, keys: Keys) -> Descriptors:
         """The codes of the rollouts' features."""
         return self.describe(state, self.features(rollout))
 

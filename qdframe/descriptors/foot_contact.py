@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from ..config import DescriptorConfig
 from ..protocols import Env
 from ..spaces import Box
-from ..types import Descriptors, Key, Rollout
+from ..types import Descriptors, Key, Keys, Rollout
 from ._fixed import AbstractFixedDescriptor
 
 
@@ -23,7 +23,7 @@ class FootContact(AbstractFixedDescriptor):
 
     space: Box
 
-    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+    def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:
         """Contact fractions, one row per policy."""
         feet = rollout.extras["feet"]
         touching = jnp.sum(jnp.where(rollout.mask[:, :, None], feet, 0.0), axis=1)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from ..config import DescriptorConfig
 from ..protocols import Env
 from ..spaces import Box
-from ..types import Descriptors, Key, Rollout
+from ..types import Descriptors, Key, Keys, Rollout
 from ._fixed import AbstractFixedDescriptor
 
 
@@ -21,7 +21,7 @@ class LastPosition(AbstractFixedDescriptor):
 
     space: Box
 
-    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+    def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:
         """Final positions, one row per policy."""
         final = rollout.at_last_valid_step(rollout.extras["position"])
         return jnp.clip(rollout.per_policy(final), self.space.lower[None, :], self.space.upper[None, :])

@@ -24,7 +24,7 @@ from ..config import DescriptorConfig
 from ..cvt import kmeans_centroids, nearest_centroid
 from ..protocols import Env
 from ..spaces import Simplex
-from ..types import Bounds, Descriptors, Key, Rollout
+from ..types import Bounds, Descriptors, Key, Keys, Rollout
 from ._cube import Squash, checked_bounds, to_cube
 from ._fixed import AbstractFixedDescriptor
 
@@ -71,7 +71,7 @@ class Occupancy(AbstractFixedDescriptor):
         flat = self.to_cube(points.reshape(batch * time, dim))
         return nearest_centroid(flat, self.bins, chunk_size=self.chunk_size).reshape(batch, time)
 
-    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+    def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:
         """Occupancy histograms, one row per policy, each summing to 1."""
         counts = jax.vmap(lambda index, weight: jnp.zeros(self.size).at[index].add(weight))(
             self.bin_indices(rollout), rollout.mask.astype(self.bins.dtype)

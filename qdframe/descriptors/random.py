@@ -11,7 +11,7 @@ from pydantic import PositiveInt
 from ..config import DescriptorConfig
 from ..protocols import Env
 from ..spaces import Box
-from ..types import Descriptors, Key, Rollout
+from ..types import Descriptors, Key, Keys, Rollout
 from ._fixed import AbstractFixedDescriptor
 
 
@@ -27,10 +27,9 @@ class RandomNiche(AbstractFixedDescriptor):
     def __init__(self, k: int = 1):
         self.space = Box(jnp.zeros(k), jnp.ones(k))
 
-    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
-        """Uniform draws, one row per policy."""
-        policies = rollout.observations.shape[0] // rollout.repeats
-        return jax.random.uniform(key, (policies, self.size))
+    def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:
+        """Uniform draws, one row per policy, from its own key."""
+        return jax.vmap(lambda key: jax.random.uniform(key, (self.size,)))(keys)
 
 
 class RandomConfig(DescriptorConfig):

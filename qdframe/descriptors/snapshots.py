@@ -12,7 +12,7 @@ from pydantic import Field, PositiveInt
 from ..config import DescriptorConfig
 from ..protocols import Env
 from ..spaces import Box
-from ..types import Bounds, Descriptors, Key, Rollout
+from ..types import Bounds, Descriptors, Key, Keys, Rollout
 from ._cube import Squash, checked_bounds, to_cube
 from ._fixed import AbstractFixedDescriptor
 
@@ -37,7 +37,7 @@ class Snapshots(AbstractFixedDescriptor):
         self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
         self.space = Box(-jnp.ones(n * len(bounds[0])), jnp.ones(n * len(bounds[0])))
 
-    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
+    def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:
         """Flattened snapshots, one row per policy."""
         # Integer arithmetic: step i ends segment i of n equal parts of the valid steps.
         segment_ends = rollout.lengths[:, None] * jnp.arange(1, self.n + 1)[None, :] // self.n

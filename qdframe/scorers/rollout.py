@@ -13,7 +13,7 @@ from pydantic import PositiveInt
 
 from ..config import ScorerConfig
 from ..protocols import Env
-from ..types import Fitness, Genotypes, Key, Rollout
+from ..types import Fitness, Genotypes, Key, Keys, Rollout
 
 
 class RolloutScorer(eqx.Module):
@@ -34,12 +34,13 @@ class RolloutScorer(eqx.Module):
     repeats: int = eqx.field(static=True, default=1)
     chunk: int = eqx.field(static=True, default=32)
 
-    def __call__(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Rollout]:
-        """Fitness per policy (mean over repeats) and the full `Rollout`."""
+    def __call__(self, genotypes: Genotypes, *, keys: Keys) -> tuple[Fitness, Rollout]:
+        """Fitness per policy (mean over repeats) and the full `Rollout`; random starts from ``keys``."""
         policies = jax.tree.map(lambda leaf: jnp.repeat(leaf, self.repeats, axis=0), genotypes)
         n = jax.tree.leaves(policies)[0].shape[0]
         if self.random_starts:
-            starts = jax.vmap(self.env.reset)(jax.random.split(key, n))
+            per_rollout = jax.vmap(lambda key: jax.random.split(key, self.repeats))(keys).ravel()
+            starts = jax.vmap(self.env.reset)(per_rollout)
         else:
             single = self.env.reset(self.start_key)
             starts = jax.tree.map(lambda leaf: jnp.broadcast_to(leaf, (n, *jnp.shape(leaf))), single)

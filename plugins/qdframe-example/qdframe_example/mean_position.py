@@ -18,7 +18,7 @@ from qdframe.config import DescriptorConfig
 from qdframe.descriptors import AbstractFixedDescriptor
 from qdframe.protocols import Env
 from qdframe.spaces import Box
-from qdframe.types import Key, Rollout
+from qdframe.types import Key, Keys, Rollout
 
 
 class MeanPosition(AbstractFixedDescriptor):
@@ -29,7 +29,7 @@ class MeanPosition(AbstractFixedDescriptor):
 
     space: Box
 
-    def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Float[Array, "batch descriptor"]:
+    def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Float[Array, "batch descriptor"]:
         position = rollout.extras["position"]
         weight = rollout.mask.astype(position.dtype)[:, :, None]
         # a scorer marks at least the first step valid; the floor only guards the division
