@@ -1,4 +1,4 @@
-"""Seeds on separate cores: CPU cores as JAX devices, seed batches split across devices.
+"""Devices: CPU cores as JAX devices, seed batches split across devices, one batch over several.
 
 On a CPU, one run of batch 128 cannot keep several cores busy: its steps are
 many small operations. Several seeds vmapped into one program do the same small
@@ -17,6 +17,8 @@ import equinox as eqx
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from .map_elites import POPULATION
 
 CPU_DEVICES_FLAG = "--xla_force_host_platform_device_count"
 Tree = TypeVar("Tree")
@@ -50,3 +52,26 @@ def shard_seeds(tree: Tree, seeds: int) -> Tree:
     mesh = Mesh(np.asarray(jax.local_devices()[:parts]), ("seed",))
     arrays, static = eqx.partition(tree, eqx.is_array)
     return eqx.combine(jax.device_put(arrays, NamedSharding(mesh, PartitionSpec("seed"))), static)
+
+
+def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
+    """The mesh that splits each generation's ``batch_size`` offspring over ``devices`` devices.
+
+    ``devices`` is a count or ``"all"`` (every device of every process); ``None``
+    for one device. The first devices are taken; the batch must split evenly.
+    """
+    available = jax.devices()
+    count = len(available) if devices == "all" else int(devices)
+    if count > len(available):
+        raise ValueError(f"algorithm.devices: {count} devices asked for, {len(available)} available")
+    if batch_size % count:
+        raise ValueError(f"algorithm.devices: batch_size {batch_size} does not split over {count} devices")
+    return Mesh(np.asarray(available[:count]), (POPULATION,)) if count > 1 else None
+
+
+def replicate(tree: Tree, mesh: Mesh | None) -> Tree:
+    """``tree`` with a copy of each array on every device of ``mesh`` (as it is without a mesh)."""
+    if mesh is None:
+        return tree
+    arrays, static = eqx.partition(tree, eqx.is_array)
+    return eqx.combine(jax.device_put(arrays, NamedSharding(mesh, PartitionSpec())), static)

@@ -8,6 +8,8 @@ validate exactly like qdframe's own.
 
 from __future__ import annotations
 
+import contextlib
+import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Union
 
@@ -21,10 +23,12 @@ from pydantic import (
     Field,
     NonNegativeInt,
     PositiveInt,
+    ValidationError,
     field_validator,
     model_validator,
 )
 
+from .devices import population_mesh, replicate
 from .map_elites import MAPElites, QDState, policy_keys
 from .protocols import Archive, Descriptor, Env, Scorer
 from .registry import components, lookup
@@ -97,6 +101,27 @@ class Experiment(BaseModel):
             )
         return self
 
+    @model_validator(mode="after")
+    def _batch_splits_over_devices(self) -> Experiment:
+        devices = getattr(self.algorithm, "devices", 1) if self.algorithm.name == "map-elites" else 1
+        if isinstance(devices, int) and self.batch_size % devices:
+            raise ValueError(
+                f"algorithm.devices: batch_size {self.batch_size} does not split over {devices} devices"
+            )
+        return self
+
+    def differs_from(self, saved: dict[str, Any]) -> list[str]:
+        """The top-level fields in which ``saved``, a dumped experiment, differs from this one.
+
+        ``saved`` is read through this version's fields first, so that an option
+        added since (at its default) does not make an older run another run; a
+        config this version cannot read is compared as it was written.
+        """
+        with contextlib.suppress(ValidationError):
+            saved = json.loads(Experiment.model_validate(saved).model_dump_json())
+        wanted = json.loads(self.model_dump_json())
+        return sorted(key for key in saved.keys() | wanted.keys() if saved.get(key) != wanted.get(key))
+
     def for_seed(self, seed: int) -> Experiment:
         """This experiment with ``seed``, writing to ``output_dir/seed<k>`` (what ``run_seeds`` runs)."""
         output_dir = None if self.output_dir is None else self.output_dir / f"seed{seed}"
@@ -136,12 +161,15 @@ class Experiment(BaseModel):
         archive: Archive = _build(
             "archive", lambda: self.archive.build(descriptor, example, extras_example, key=keys["archive"])
         )
+        mesh = population_mesh(self.algorithm.devices, self.batch_size)
         algorithm = MAPElites(
             scorer=scorer,
             descriptor=descriptor,
             emitter=_build("emitter", lambda: self.emitter.build(env, self.batch_size)),
             fitness_offset=env.fitness_offset,
+            mesh=mesh,
         )
+        algorithm, archive, population = replicate((algorithm, archive, population), mesh)
         state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=keys["run"])
         return Assembly(env=env, algorithm=algorithm, state=state)
 

@@ -133,7 +133,10 @@ class MAPElites(eqx.Module):
 
         def sharded(*arguments):
             specs = tuple(split if i < len(arguments) - replicated else whole for i in range(len(arguments)))
-            return jax.shard_map(share, mesh=self.mesh, in_specs=specs, out_specs=split)(*arguments)
+            # No collectives: a device's share never meets another's, so the replication checks are moot.
+            return jax.shard_map(share, mesh=self.mesh, in_specs=specs, out_specs=split, check_vma=False)(
+                *arguments
+            )
 
         return sharded
 

@@ -50,10 +50,8 @@ def claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> No
         for old in [*checkpoints(out), *(out / name for name in RUN_FILES)]:
             old.unlink(missing_ok=True)
         return
-    held = json.loads((out / "config.json").read_text())
-    wanted = json.loads(experiment.model_dump_json())
-    if held != wanted:
-        changed = sorted(key for key in held.keys() | wanted.keys() if held.get(key) != wanted.get(key))
+    changed = experiment.differs_from(json.loads((out / "config.json").read_text()))
+    if changed:
         raise OutputDirectoryError(
             f"{out} holds a different run (fields that differ: {', '.join(changed)}); "
             "choose another output directory or pass --overwrite"

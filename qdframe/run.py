@@ -26,7 +26,7 @@ from jaxtyping import Array, Int, PyTree
 from tqdm.auto import tqdm
 
 from .checkpoint import resume_runs, save_checkpoint
-from .devices import devices_for, shard_seeds
+from .devices import devices_for, replicate, shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
 from .memory import seeds_that_fit
 from .metrics_log import MetricsWriter, metric_columns
@@ -82,11 +82,14 @@ def run_seeds(
 
     Each seed writes to ``output_dir/seed<k>``. ``parallel`` defaults to as many
     seeds as `seeds_that_fit` in memory, rounded down to a multiple of the
-    device count so that every batch splits evenly over the devices. All
-    batches share one built env.
+    device count so that every batch splits evenly over the devices; it is 1
+    where each seed's population takes several devices (``algorithm.devices``).
+    All batches share one built env.
     """
     env = experiment.env.build()
     copies = [experiment.for_seed(seed) for seed in seeds]
+    if experiment.algorithm.devices != 1:
+        parallel = 1  # each seed's batch takes the devices
     if parallel is None:
         parallel = min(seeds_that_fit(experiment, env), len(seeds))
         devices = len(jax.local_devices())
@@ -187,7 +190,8 @@ def run_together(
         states, history = resume_runs(experiments, states, columns)
     done = int(states[0].generation)
     if len(assemblies) == 1:
-        algorithm, state = assemblies[0].algorithm, states[0]
+        algorithm = assemblies[0].algorithm
+        state = replicate(states[0], algorithm.mesh)  # a checkpoint's arrays come back on the host
         advance = run_compiled
     else:
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))

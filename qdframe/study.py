@@ -185,7 +185,9 @@ def reconcile(output_dir: Path, groups: list[Group]) -> None:
     path = output_dir / PLAN
     new = _resolved(groups)
     old = json.loads(path.read_text()) if path.exists() else {}
-    changed = sorted(run for run in new.keys() & old.keys() if new[run] != old[run])
+    changed = sorted(
+        run for run in new.keys() & old.keys() if Experiment.model_validate(new[run]).differs_from(old[run])
+    )
     if changed:
         shown = ", ".join(changed[:5]) + (f" and {len(changed) - 5} more" if len(changed) > 5 else "")
         raise StudyError(

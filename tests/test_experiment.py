@@ -163,3 +163,12 @@ def test_malformed_configs_fail_validation_naming_the_field_and_never_reach_jax(
     message = stderr.getvalue()
     assert "Traceback" not in message and "jax" not in message
     assert any(field in message for field in named)
+
+
+def test_a_run_saved_before_an_option_existed_is_the_same_run():
+    experiment = Experiment.model_validate({"batch_size": 8, "generations": 2})
+    saved = json.loads(experiment.model_dump_json())
+    del saved["algorithm"]["devices"]  # as a qdframe without that option wrote it
+    assert experiment.differs_from(saved) == []
+    assert experiment.differs_from(saved | {"batch_size": 16}) == ["batch_size"]
+    assert experiment.differs_from(saved | {"no_such_field": 1}) == ["no_such_field"]

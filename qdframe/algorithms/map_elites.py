@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Literal
 
+from pydantic import Field, PositiveInt
+
 from ..config import AlgorithmConfig
 
 if TYPE_CHECKING:
@@ -12,9 +14,17 @@ if TYPE_CHECKING:
 
 
 class MAPElitesConfig(AlgorithmConfig):
-    """MAP-Elites with the experiment's scorer, descriptor, archive and emitter (no options)."""
+    """MAP-Elites with the experiment's scorer, descriptor, archive and emitter.
+
+    ``devices`` share each generation's batch: each scores and describes its
+    part, and every one keeps the whole archive (`qdframe.devices.population_mesh`).
+    ``all`` takes every device of every process; the batch size must divide evenly.
+    """
 
     name: Literal["map-elites"] = "map-elites"
+    devices: PositiveInt | Literal["all"] = Field(
+        default=1, description="devices sharing each generation's batch, or all of them"
+    )
 
     def run(
         self,
