@@ -2,18 +2,26 @@
 
 Both the occupancy descriptor (bins of the state-action space) and the CVT
 archive (niches of the descriptor space) tessellate with these functions, so
-they live below both families.
+they live below both families, with the types of the search options their
+configs share.
 """
 
 from __future__ import annotations
 
 import functools
+from typing import Annotated, Literal
 
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
+from pydantic import Field
 
 from .types import Key
+
+Search = Literal["exact", "approximate"]
+"""`nearest_centroid`'s search: exact, or ``jax.lax.approx_min_k`` (TPU-KNN on a TPU)."""
+RecallTarget = Annotated[float, Field(gt=0.0, le=1.0)]
+"""``approx_min_k``'s recall target, as a config field: in (0, 1]."""
 
 
 def nearest_centroid(
@@ -21,8 +29,10 @@ def nearest_centroid(
     centroids: Float[Array, "centroids dim"],
     *,
     chunk_size: int = 1024,
+    search: Search = "exact",
+    recall_target: float = 0.95,
 ) -> Int[Array, " points"]:
-    """Index of the nearest centroid (Euclidean) of every point; ties go to the lower index.
+    """Index of the nearest centroid (Euclidean) of every point; exact ties go to the lower index.
 
     Distances are computed ``chunk_size`` points at a time as
     ``|c|^2 - 2 x.c`` (one matrix product per chunk), so memory stays at
@@ -33,6 +43,15 @@ def nearest_centroid(
     (value, index) reduction. The product runs at ``HIGHEST`` precision (full
     float32 where a GPU would default to TF32), so that CPU and GPU assign the
     same bins; on CPU it costs nothing.
+
+    ``search="approximate"`` picks the minimum of the same distances with
+    ``jax.lax.approx_min_k`` (k=1, ``recall_target``): the TPU-KNN algorithm
+    on a TPU, the paper's search. Elsewhere JAX lowers it to XLA's fallback,
+    which is exact: on CPU (JAX 0.10.2) k=1 compiles to one paired (value,
+    index) ``reduce``, so every point gets a nearest centroid, its tie going
+    to whichever index the reduction order leaves (the highest, observed),
+    at ``argmin``'s cost (`benchmarks/approximate_centroids.py` measures
+    both).
     """
     n_points, n_centroids = points.shape[0], centroids.shape[0]
     chunk_size = min(chunk_size, n_points)
@@ -43,6 +62,8 @@ def nearest_centroid(
 
     def nearest(chunk: Float[Array, "chunk dim"]) -> Int[Array, " chunk"]:
         distance = squared_norms - 2.0 * jnp.matmul(chunk, centroids.T, precision=jax.lax.Precision.HIGHEST)
+        if search == "approximate":
+            return jax.lax.approx_min_k(distance, k=1, recall_target=recall_target)[1][:, 0]
         closest = jnp.min(distance, axis=1, keepdims=True)
         return jnp.min(jnp.where(distance <= closest, index, n_centroids - 1), axis=1)
 

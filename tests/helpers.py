@@ -1,5 +1,8 @@
-"""Small builders shared by the tests."""
+"""Small builders shared by the tests, and a walk over a program's equations."""
 
+from collections.abc import Iterator
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -47,3 +50,18 @@ def make_evaluation(genotypes, rollout, *, fitness=None, descriptors=None, statu
         status=jnp.zeros(policies, jnp.int32) if status is None else jnp.asarray(status, dtype=jnp.int32),
         improvement=fitness,
     )
+
+
+def equations(jaxpr: jax.extend.core.Jaxpr) -> Iterator[jax.extend.core.JaxprEqn]:
+    """Every equation of ``jaxpr``, those of inner jaxprs (``lax.map``'s scan, a ``pjit``) included."""
+    for equation in jaxpr.eqns:
+        yield equation
+        for value in equation.params.values():
+            inner = getattr(value, "jaxpr", value)
+            if hasattr(inner, "eqns"):
+                yield from equations(inner)
+
+
+def primitive_names(function, *arguments) -> set[str]:
+    """The names of the primitives ``function(*arguments)`` traces to."""
+    return {equation.primitive.name for equation in equations(jax.make_jaxpr(function)(*arguments).jaxpr)}

@@ -3,13 +3,17 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from qdframe.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
 
+from helpers import equations, primitive_names
 
+
+@pytest.mark.parametrize("search", ["exact", "approximate"])
 @settings(max_examples=30, deadline=None)
 @given(
     points=arrays(
@@ -24,8 +28,11 @@ from qdframe.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
     ),
     chunk_size=st.integers(1, 16),
 )
-def test_nearest_centroid_matches_brute_force(points, centroids, chunk_size):
-    found = np.asarray(nearest_centroid(jnp.asarray(points), jnp.asarray(centroids), chunk_size=chunk_size))
+def test_nearest_centroid_matches_brute_force(search, points, centroids, chunk_size):
+    """Exact, and approximate on CPU (XLA's fallback of ``approx_min_k`` is an exact minimum)."""
+    found = np.asarray(
+        nearest_centroid(jnp.asarray(points), jnp.asarray(centroids), chunk_size=chunk_size, search=search)
+    )
     distances = ((points[:, None, :].astype(np.float64) - centroids[None].astype(np.float64)) ** 2).sum(-1)
     chosen = distances[np.arange(len(points)), found]
     # Equal up to float32 rounding of the expanded |c|^2 - 2 x.c form.
@@ -56,22 +63,31 @@ def test_dirichlet_centroids_lie_on_the_simplex():
     np.testing.assert_allclose(centroids.sum(axis=1), 1.0, rtol=1e-5)
 
 
-def dot_precisions(jaxpr) -> list:
-    """The ``precision`` of every matrix product in ``jaxpr``, inner jaxprs (``lax.map``'s scan) included."""
-    found = []
-    for equation in jaxpr.eqns:
-        if equation.primitive.name == "dot_general":
-            found.append(equation.params["precision"])
-        for value in equation.params.values():
-            inner = getattr(value, "jaxpr", value)
-            if hasattr(inner, "eqns"):
-                found += dot_precisions(inner)
-    return found
-
-
-def test_nearest_centroid_multiplies_at_highest_precision():
+@pytest.mark.parametrize("search", ["exact", "approximate"])
+def test_nearest_centroid_multiplies_at_highest_precision(search):
     """Full float32 products, not a GPU's TF32 default, so that every backend assigns the same bins."""
-    search = jax.make_jaxpr(lambda p, c: nearest_centroid(p, c, chunk_size=4))
-    closed = search(jnp.zeros((8, 3)), jnp.zeros((5, 3)))
+    closed = jax.make_jaxpr(lambda p, c: nearest_centroid(p, c, chunk_size=4, search=search))(
+        jnp.zeros((8, 3)), jnp.zeros((5, 3))
+    )
     highest = jax.lax.Precision.HIGHEST
-    assert dot_precisions(closed.jaxpr) == [(highest, highest)]
+    products = [eq for eq in equations(closed.jaxpr) if eq.primitive.name == "dot_general"]
+    assert [product.params["precision"] for product in products] == [(highest, highest)]
+
+
+@pytest.mark.parametrize("search", ["exact", "approximate"])
+def test_only_the_approximate_search_calls_approx_min_k(search):
+    found = primitive_names(
+        lambda p, c: nearest_centroid(p, c, chunk_size=4, search=search), jnp.zeros((8, 3)), jnp.zeros((5, 3))
+    )
+    assert ("approx_top_k" in found) == (search == "approximate")
+
+
+@pytest.mark.parametrize("n_centroids", [501, 1001])
+def test_approximate_search_on_cpu_finds_the_exact_nearest_centroids(n_centroids):
+    """Recall 1 on CPU at the paper's sizes: XLA's fallback is exact (a TPU's TPU-KNN is not)."""
+    keys = jax.random.split(jax.random.key(0), 2)
+    centroids = jax.random.uniform(keys[0], (n_centroids, 4), minval=-1.0, maxval=1.0)
+    points = jax.random.uniform(keys[1], (3000, 4), minval=-1.0, maxval=1.0)
+    exact = np.asarray(nearest_centroid(points, centroids))
+    approximate = np.asarray(nearest_centroid(points, centroids, search="approximate", recall_target=0.9))
+    np.testing.assert_array_equal(approximate, exact)
