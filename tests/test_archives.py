@@ -8,8 +8,21 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from pydantic import ValidationError
 
-from qdframe.archives import IMPROVED, NEW_NICHE, NOT_ADDED, CVTArchive, GridArchive, UnstructuredArchive
+from qdframe.archives import (
+    IMPROVED,
+    NEW_NICHE,
+    NOT_ADDED,
+    CVTArchive,
+    CVTArchiveConfig,
+    GridArchive,
+    UnstructuredArchive,
+)
+from qdframe.descriptors.occupancy import OccupancyConfig
+from qdframe.envs.point_maze import PointMaze
+
+from helpers import primitive_names
 
 CENTROIDS = jnp.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.5, 0.5]])
 GENOTYPE = {"w": jnp.zeros(3)}
@@ -295,3 +308,29 @@ def test_sampling_draws_only_filled_niches():
     archive, _, _ = add(empty(), np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([7.0, 9.0]))
     drawn = np.asarray(archive.sample(500, key=jax.random.key(0))["w"][:, 0])
     assert set(np.unique(drawn)) == {7.0, 9.0}
+
+
+def test_cvt_search_option_reaches_the_archive_and_agrees_on_cpu():
+    """The niches of 1001 Dirichlet centroids, found by approx_min_k, are the exact ones on CPU."""
+    descriptor = OccupancyConfig(bins=8, samples=100).build(PointMaze(), key=jax.random.key(0))
+    exact, approximate = (
+        CVTArchiveConfig(generator="dirichlet", search=search, recall_target=0.9).build(
+            descriptor, GENOTYPE, None, key=jax.random.key(1)
+        )
+        for search in ("exact", "approximate")
+    )
+    assert (approximate.search, approximate.recall_target) == ("approximate", 0.9)
+    descriptors = jax.random.dirichlet(jax.random.key(2), jnp.ones(8), (500,))
+    assert "approx_top_k" in primitive_names(approximate.niche_of, descriptors)
+    assert "approx_top_k" not in primitive_names(exact.niche_of, descriptors)
+    np.testing.assert_array_equal(approximate.niche_of(descriptors), exact.niche_of(descriptors))
+
+
+@pytest.mark.parametrize("value", [0.0, -0.5, 1.01])
+def test_cvt_search_defaults_to_exact_and_its_recall_target_is_checked_and_named(value):
+    assert CVTArchiveConfig().search == "exact"
+    with pytest.raises(ValidationError) as error:
+        CVTArchiveConfig(search="approximate", recall_target=value)
+    assert [problem["loc"] for problem in error.value.errors()] == [("recall_target",)]
+    with pytest.raises(ValidationError, match="'exact' or 'approximate'"):
+        CVTArchiveConfig(search="fast")

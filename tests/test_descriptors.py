@@ -21,7 +21,7 @@ from qdframe.descriptors.snapshots import Snapshots, SnapshotsConfig
 from qdframe.envs.point_maze import PointMaze
 from qdframe.spaces import Box, Simplex
 
-from helpers import make_rollout, prefix_mask
+from helpers import make_rollout, prefix_mask, primitive_names
 
 KEY = jax.random.key(0)
 UNBOUNDED = ((-math.inf, -math.inf), (math.inf, math.inf))
@@ -126,6 +126,32 @@ def test_occupancy_squash_defaults_to_the_papers_and_names_the_choices():
     with pytest.raises(ValidationError, match="squash") as error:
         OccupancyConfig(squash="some")
     assert all(f"'{choice}'" in str(error.value) for choice in SQUASHES)
+
+
+def test_occupancy_search_option_reaches_the_bins_search_and_agrees_on_cpu():
+    rollout = make_rollout(
+        jax.random.uniform(jax.random.key(1), (4, 30, 2), minval=-1.0, maxval=1.0),
+        jax.random.uniform(jax.random.key(2), (4, 30, 2), minval=-1.0, maxval=1.0),
+        prefix_mask([30, 20, 10, 1], 30),
+    )
+    exact, approximate = (
+        OccupancyConfig(bins=64, samples=500, search=search, recall_target=0.9).build(PointMaze(), key=KEY)
+        for search in ("exact", "approximate")
+    )
+    assert (approximate.search, approximate.recall_target) == ("approximate", 0.9)
+    assert "approx_top_k" in primitive_names(approximate.bin_indices, rollout)
+    assert "approx_top_k" not in primitive_names(exact.bin_indices, rollout)
+    np.testing.assert_array_equal(approximate.bin_indices(rollout), exact.bin_indices(rollout))
+
+
+@pytest.mark.parametrize("value", [0.0, -0.5, 1.5])
+def test_occupancy_search_defaults_to_exact_and_its_recall_target_is_checked_and_named(value):
+    assert OccupancyConfig().search == "exact"
+    with pytest.raises(ValidationError) as error:
+        OccupancyConfig(search="approximate", recall_target=value)
+    assert [problem["loc"] for problem in error.value.errors()] == [("recall_target",)]
+    with pytest.raises(ValidationError, match="'exact' or 'approximate'"):
+        OccupancyConfig(search="fast")
 
 
 def test_occupancy_build_checks_the_tasks_bounds():

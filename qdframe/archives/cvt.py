@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from typing import Literal
 
+import equinox as eqx
 from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveInt, model_validator
 
 from ..config import ArchiveConfig
-from ..cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
+from ..cvt import RecallTarget, Search, dirichlet_centroids, kmeans_centroids, nearest_centroid
 from ..protocols import Descriptor
 from ..types import Descriptors, Genotypes, Key
 from ._base import AbstractTessellatedArchive, empty_storage
@@ -18,7 +19,8 @@ class CVTArchive(AbstractTessellatedArchive):
     """A descriptor's niche is its nearest centroid (CVT-MAP-Elites).
 
     ``genotype_example`` is one unbatched genotype and ``extras_example`` one
-    elite's extras (``None``: nothing stored beside the genotypes).
+    elite's extras (``None``: nothing stored beside the genotypes); ``search``
+    and ``recall_target`` choose `nearest_centroid`'s search.
     """
 
     centroids: Float[Array, "niche descriptor"]
@@ -26,34 +28,42 @@ class CVTArchive(AbstractTessellatedArchive):
     descriptors: Float[Array, "niche descriptor"]
     genotypes: Genotypes
     extras: PyTree
+    search: Search = eqx.field(static=True)
+    recall_target: float = eqx.field(static=True)
 
     def __init__(
         self,
         centroids: Float[Array, "niche descriptor"],
         genotype_example: Genotypes,
         extras_example: PyTree = None,
+        *,
+        search: Search = "exact",
+        recall_target: float = 0.95,
     ):
-        self.centroids = centroids
+        self.centroids, self.search, self.recall_target = centroids, search, recall_target
         self.fitness, self.descriptors, self.genotypes, self.extras = empty_storage(
             centroids.shape[0], centroids.shape[1], genotype_example, extras_example
         )
 
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
         """The nearest centroid of each descriptor."""
-        return nearest_centroid(descriptors, self.centroids)
+        return nearest_centroid(
+            descriptors, self.centroids, search=self.search, recall_target=self.recall_target
+        )
 
 
 Generator = Literal["auto", "kmeans", "dirichlet"]
 
 
 class CVTArchiveConfig(ArchiveConfig):
-    """``centroids`` niches from a generator.
+    """``centroids`` niches from a generator; a descriptor's is found by ``search``.
 
     ``kmeans``: Lloyd's k-means over ``samples`` uniform points of the
     descriptor space's bounding box (CVT-MAP-Elites); ``dirichlet``:
     Dirichlet(``alpha``) samples on the simplex (for occupancy descriptors);
     ``auto``: what the descriptor's space draws (`AbstractSpace.cvt_centroids`:
-    ``dirichlet`` on the simplex, ``kmeans`` in a box).
+    ``dirichlet`` on the simplex, ``kmeans`` in a box). ``search`` and
+    ``recall_target`` are `nearest_centroid`'s (k-means itself stays exact).
     """
 
     name: Literal["cvt"] = "cvt"
@@ -61,6 +71,8 @@ class CVTArchiveConfig(ArchiveConfig):
     generator: Generator = "auto"
     samples: PositiveInt = 50_000
     alpha: float = Field(default=1.0, gt=0.0)
+    search: Search = "exact"
+    recall_target: RecallTarget = 0.95
 
     @model_validator(mode="after")
     def _enough_samples(self) -> CVTArchiveConfig:
@@ -84,4 +96,6 @@ class CVTArchiveConfig(ArchiveConfig):
         else:
             lower, upper = space.bounding_box(descriptor=name)
             centroids = kmeans_centroids(self.centroids, lower, upper, key=key, samples=self.samples)
-        return CVTArchive(centroids, genotype_example, extras_example)
+        return CVTArchive(
+            centroids, genotype_example, extras_example, search=self.search, recall_target=self.recall_target
+        )

@@ -21,7 +21,7 @@ from jaxtyping import Array, Float, Int
 from pydantic import Field, PositiveInt, model_validator
 
 from ..config import DescriptorConfig
-from ..cvt import kmeans_centroids, nearest_centroid
+from ..cvt import RecallTarget, Search, kmeans_centroids, nearest_centroid
 from ..protocols import Env
 from ..spaces import Simplex
 from ..types import Bounds, Descriptors, Key, Rollout
@@ -38,7 +38,8 @@ class Occupancy(AbstractFixedDescriptor):
     normalising, so the histogram estimates the occupancy measure from all of
     them (the aggregation the paper proposes for noisy tasks). ``bounds`` are
     the task's ``(low, high)`` of the binned coordinates (``-inf`` / ``inf``
-    where unbounded); ``squash`` says how they reach the bins' cube (`to_cube`).
+    where unbounded); ``squash`` says how they reach the bins' cube (`to_cube`);
+    ``chunk_size``, ``search`` and ``recall_target`` are `nearest_centroid`'s.
     """
 
     bins: Float[Array, "bins dim"]
@@ -46,6 +47,8 @@ class Occupancy(AbstractFixedDescriptor):
     parts: Parts = eqx.field(static=True)
     squash: Squash = eqx.field(static=True)
     chunk_size: int = eqx.field(static=True)
+    search: Search = eqx.field(static=True)
+    recall_target: float = eqx.field(static=True)
     space: Simplex
 
     def __init__(
@@ -55,8 +58,11 @@ class Occupancy(AbstractFixedDescriptor):
         parts: Parts = "state-action",
         squash: Squash = "unbounded",
         chunk_size: int = 1024,
+        search: Search = "exact",
+        recall_target: float = 0.95,
     ):
         self.bins, self.parts, self.squash, self.chunk_size = bins, parts, squash, chunk_size
+        self.search, self.recall_target = search, recall_target
         self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
         self.space = Simplex(bins.shape[0])
 
@@ -69,7 +75,10 @@ class Occupancy(AbstractFixedDescriptor):
         points = _select(rollout, self.parts)
         batch, time, dim = points.shape
         flat = self.to_cube(points.reshape(batch * time, dim))
-        return nearest_centroid(flat, self.bins, chunk_size=self.chunk_size).reshape(batch, time)
+        bins = nearest_centroid(
+            flat, self.bins, chunk_size=self.chunk_size, search=self.search, recall_target=self.recall_target
+        )
+        return bins.reshape(batch, time)
 
     def __call__(self, state: None, rollout: Rollout, *, key: Key) -> Descriptors:
         """Occupancy histograms, one row per policy, each summing to 1."""
@@ -104,7 +113,11 @@ def _bounds(env: Env, parts: Parts) -> Bounds:
 
 
 class OccupancyConfig(DescriptorConfig):
-    """Occupancy measure over ``bins`` CVT bins of the squashed (state, action) cube."""
+    """Occupancy measure over ``bins`` CVT bins of the squashed (state, action) cube.
+
+    ``search`` and ``recall_target`` choose how a pair's bin is found
+    (`nearest_centroid`); the bins' k-means itself stays exact.
+    """
 
     name: Literal["occupancy"] = "occupancy"
     bins: PositiveInt = 501
@@ -115,6 +128,8 @@ class OccupancyConfig(DescriptorConfig):
     )
     samples: PositiveInt = Field(default=50_000, description="uniform samples for the bins' k-means")
     chunk_size: PositiveInt = Field(default=1024, description="points per nearest-bin matrix product")
+    search: Search = "exact"
+    recall_target: RecallTarget = 0.95
 
     @model_validator(mode="after")
     def _enough_samples(self) -> OccupancyConfig:
@@ -127,4 +142,12 @@ class OccupancyConfig(DescriptorConfig):
         bounds = _bounds(env, self.parts)
         dim = len(bounds[0])
         bins = kmeans_centroids(self.bins, -jnp.ones(dim), jnp.ones(dim), key=key, samples=self.samples)
-        return Occupancy(bins, bounds, parts=self.parts, squash=self.squash, chunk_size=self.chunk_size)
+        return Occupancy(
+            bins,
+            bounds,
+            parts=self.parts,
+            squash=self.squash,
+            chunk_size=self.chunk_size,
+            search=self.search,
+            recall_target=self.recall_target,
+        )
