@@ -32,7 +32,7 @@ def nearest_centroid(
     search: Search = "exact",
     recall_target: float = 0.95,
 ) -> Int[Array, " points"]:
-    """Index of the nearest centroid (Euclidean) of every point; exact ties go to the lower index.
+    """Index of the nearest centroid (Euclidean) of every point; ties go to the lower index (exact search).
 
     Distances are computed ``chunk_size`` points at a time as
     ``|c|^2 - 2 x.c`` (one matrix product per chunk), so memory stays at
@@ -46,12 +46,11 @@ def nearest_centroid(
 
     ``search="approximate"`` picks the minimum of the same distances with
     ``jax.lax.approx_min_k`` (k=1, ``recall_target``): the TPU-KNN algorithm
-    on a TPU, the paper's search. Elsewhere JAX lowers it to XLA's fallback,
+    on a TPU, the paper's search. Off a TPU JAX hands it to XLA's fallback,
     which is exact: on CPU (JAX 0.10.2) k=1 compiles to one paired (value,
-    index) ``reduce``, so every point gets a nearest centroid, its tie going
-    to whichever index the reduction order leaves (the highest, observed),
-    at ``argmin``'s cost (`benchmarks/approximate_centroids.py` measures
-    both).
+    index) ``reduce``, so each point gets an exact nearest centroid and, of
+    tied ones, whichever the reduction keeps (the highest index, in a probe).
+    ``benchmarks/approximate_centroids.py`` measures its recall and time.
     """
     n_points, n_centroids = points.shape[0], centroids.shape[0]
     chunk_size = min(chunk_size, n_points)
