@@ -1,4 +1,6 @@
-"""Small builders shared by the tests."""
+"""Small builders shared by the tests, and a walk over a program's equations."""
+
+from collections.abc import Iterator
 
 import jax
 import jax.numpy as jnp
@@ -57,3 +59,18 @@ def describe(descriptor, rollout: Rollout, state=None):
         rollout,
         keys=jax.random.split(jax.random.key(0), len(rollout.final_observations) // rollout.repeats),
     )
+
+
+def equations(jaxpr: jax.extend.core.Jaxpr) -> Iterator[jax.extend.core.JaxprEqn]:
+    """Every equation of ``jaxpr``, those of inner jaxprs (``lax.map``'s scan, a ``pjit``) included."""
+    for equation in jaxpr.eqns:
+        yield equation
+        for value in equation.params.values():
+            inner = getattr(value, "jaxpr", value)
+            if hasattr(inner, "eqns"):
+                yield from equations(inner)
+
+
+def primitive_names(function, *arguments) -> set[str]:
+    """The names of the primitives ``function(*arguments)`` traces to."""
+    return {equation.primitive.name for equation in equations(jax.make_jaxpr(function)(*arguments).jaxpr)}
