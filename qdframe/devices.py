@@ -18,6 +18,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .distributed import DistributedError
 from .map_elites import POPULATION
 
 CPU_DEVICES_FLAG = "--xla_force_host_platform_device_count"
@@ -58,10 +59,16 @@ def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
     """The mesh that splits each generation's ``batch_size`` offspring over ``devices`` devices.
 
     ``devices`` is a count or ``"all"`` (every device of every process); ``None``
-    for one device. The first devices are taken; the batch must split evenly.
+    for one device. The first devices are taken; the batch must split evenly. A
+    run over several processes takes them all, so that each process has its part.
     """
     available = jax.devices()
     count = len(available) if devices == "all" else int(devices)
+    if jax.process_count() > 1 and count != len(available):
+        raise DistributedError(
+            f"algorithm.devices: a run over {jax.process_count()} processes takes all their "
+            f"{len(available)} devices (devices: all), got {count}"
+        )
     if count > len(available):
         raise ValueError(f"algorithm.devices: {count} devices asked for, {len(available)} available")
     if batch_size % count:
@@ -70,8 +77,26 @@ def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
 
 
 def replicate(tree: Tree, mesh: Mesh | None) -> Tree:
-    """``tree`` with a copy of each array on every device of ``mesh`` (as it is without a mesh)."""
+    """``tree`` with a copy of each array on every device of ``mesh`` (as it is without a mesh).
+
+    Each process puts its own copy on its own devices of the mesh, without
+    communication: over several processes, every one must pass the same values
+    (the same experiment, the same checkpoint), as the processes of one run do.
+    """
     if mesh is None:
         return tree
+    sharding = NamedSharding(mesh, PartitionSpec())
     arrays, static = eqx.partition(tree, eqx.is_array)
-    return eqx.combine(jax.device_put(arrays, NamedSharding(mesh, PartitionSpec())), static)
+    return eqx.combine(jax.tree.map(lambda leaf: _copies(leaf, sharding), arrays), static)
+
+
+def _copies(leaf: jax.Array, sharding: NamedSharding) -> jax.Array:
+    """``leaf`` replicated over ``sharding``'s devices, from copies made on this process alone.
+
+    ``jax.device_put`` would refuse a committed array for other processes'
+    devices, and compare any other array across the processes first.
+    """
+    if leaf.sharding == sharding:
+        return leaf
+    copies = [jax.device_put(leaf, device) for device in sharding.addressable_devices]
+    return jax.make_array_from_single_device_arrays(leaf.shape, sharding, copies)
