@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .archive_io import ArchiveFileError, load_tree, save_tree
+from .distributed import is_writer, local
 from .map_elites import QDState
 
 if TYPE_CHECKING:
@@ -34,8 +35,14 @@ def checkpoint_path(output_dir: Path, generation: int) -> Path:
 
 
 def save_checkpoint(output_dir: Path, state: QDState, metrics: dict[str, np.ndarray], keep: int) -> Path:
-    """Write ``state`` and ``metrics`` (one row per generation so far) atomically; keep the last ``keep``."""
+    """Write ``state`` and ``metrics`` (one row per generation so far) atomically; keep the last ``keep``.
+
+    Every process of a run calls it; only the writer writes (`qdframe.distributed`).
+    """
+    state = local(state)
     path = checkpoint_path(output_dir, int(state.generation))
+    if not is_writer():
+        return path
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(path.name + ".partial")
     with partial.open("wb") as file:

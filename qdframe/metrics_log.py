@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 import jax
 import numpy as np
 
+from .distributed import is_writer
+
 if TYPE_CHECKING:
     from .experiment import Experiment
     from .protocols import Archive
@@ -35,12 +37,12 @@ class MetricsWriter:
 
     ``rows`` are the metrics of generations already run (from a checkpoint);
     ``metrics.csv`` is rewritten with them, dropping rows a killed run wrote after
-    its last checkpoint.
+    its last checkpoint. Of a run's processes, only the writer writes.
     """
 
     def __init__(self, experiment: Experiment, rows: dict[str, np.ndarray], columns: tuple[str, ...]):
         self.file, self.columns = None, columns
-        out = experiment.output_dir
+        out = experiment.output_dir if is_writer() else None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             (out / "config.json").write_text(experiment.model_dump_json(indent=2))

@@ -13,6 +13,7 @@ import numpy as np
 
 from .archive_io import save_archive
 from .checkpoint import checkpoints
+from .distributed import barrier, is_writer, local
 from .map_elites import policy_keys
 from .plots import plot_archive, plot_arena, plot_progress
 from .spaces import Box
@@ -40,16 +41,29 @@ class OutputDirectoryError(ValueError):
 
 
 def claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> None:
-    """Refuse an output directory holding another run (or a resumable one) unless told what to do."""
+    """Refuse an output directory holding another run (or a resumable one) unless told what to do.
+
+    Every process of a run checks, so that all refuse alike, then waits for the
+    others before the writer clears the directory (``overwrite``) or writes to
+    it: no process checks a directory that the writer has already begun to fill.
+    """
+    clear = _check_output(experiment, resume=resume, overwrite=overwrite)
+    barrier(f"claimed {experiment.output_dir}")
+    if clear and is_writer():
+        out = experiment.output_dir
+        for old in [*checkpoints(out), *(out / name for name in RUN_FILES)]:
+            old.unlink(missing_ok=True)
+
+
+def _check_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> bool:
+    """Raise where ``experiment`` may not use its output directory as asked; whether to clear it first."""
     out = experiment.output_dir
     if out is None or not (out / "config.json").exists():
         if resume:
             raise OutputDirectoryError(f"--resume: {out} holds no run to resume")
-        return
+        return False
     if overwrite:
-        for old in [*checkpoints(out), *(out / name for name in RUN_FILES)]:
-            old.unlink(missing_ok=True)
-        return
+        return True
     changed = experiment.differs_from(json.loads((out / "config.json").read_text()))
     if changed:
         raise OutputDirectoryError(
@@ -60,12 +74,20 @@ def claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> No
         raise OutputDirectoryError(
             f"{out} holds checkpoints of this run: pass --resume to continue it or --overwrite to start over"
         )
+    return False
 
 
 def write_results(
     out: Path, env: Env, algorithm: MAPElites, state: QDState, history: dict, batch_size: int
 ) -> None:
-    """``archive.npz``, ``progress.png``, ``archive.png`` (2-d boxes) and ``arena.png`` (a floor plan)."""
+    """``archive.npz``, ``progress.png``, ``archive.png`` (2-d boxes) and ``arena.png`` (a floor plan).
+
+    Every process of a run calls it; only the writer writes, from its own copy
+    of the state (elites are replayed on its devices alone).
+    """
+    algorithm, state = local((algorithm, state))
+    if not is_writer():
+        return
     save_archive(out / "archive.npz", state.archive)
     plot_progress(history, env.solved_threshold, out / "progress.png")
     space = algorithm.descriptor.space

@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 
 from .checkpoint import resume_runs, save_checkpoint
 from .devices import devices_for, replicate, shard_seeds
+from .distributed import is_writer, local
 from .map_elites import MAPElites, QDState, run_compiled
 from .memory import seeds_that_fit
 from .metrics_log import MetricsWriter, metric_columns
@@ -202,7 +203,7 @@ def run_together(
     bar = tqdm(
         total=first.generations,
         initial=done,
-        disable=not progress,
+        disable=not progress or not is_writer(),
         unit="gen",
         dynamic_ncols=True,
         desc=label,
@@ -211,7 +212,7 @@ def run_together(
         chunk = min(first.log_every, first.generations - done)
         state, metrics = advance(algorithm, state, chunk)
         metrics = {
-            name: np.asarray(value).reshape(len(experiments), chunk) for name, value in metrics.items()
+            name: np.asarray(value).reshape(len(experiments), chunk) for name, value in local(metrics).items()
         }
         elapsed = time.perf_counter() - start
         metrics["generation"] = np.broadcast_to(

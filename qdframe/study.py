@@ -33,6 +33,7 @@ from tqdm.auto import tqdm
 
 from .checkpoint import checkpoints
 from .cli import apply_override, format_validation_error, load_raw, parse_seeds, read_yaml
+from .distributed import barrier, is_writer
 from .experiment import Experiment
 
 PLAN = "study.json"
@@ -181,6 +182,7 @@ def reconcile(output_dir: Path, groups: list[Group]) -> None:
 
     Runs added since (new methods, tasks or seeds) are welcome; a run whose
     config changed is refused, naming it, since its directory holds the old one.
+    Every process of a study run checks; the writer records once all have read.
     """
     path = output_dir / PLAN
     new = _resolved(groups)
@@ -194,8 +196,10 @@ def reconcile(output_dir: Path, groups: list[Group]) -> None:
             f"{output_dir} holds a study whose runs {shown} had another config; restore the study file, "
             "or give the study another output_dir"
         )
-    output_dir.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(old | new, indent=2, sort_keys=True))
+    barrier(f"read {path}")
+    if is_writer():
+        output_dir.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(old | new, indent=2, sort_keys=True))
 
 
 def finished(run_dir: Path, experiment: Experiment) -> bool:
@@ -225,8 +229,9 @@ def run_study(spec: StudySpec, *, part: tuple[int, int] = (0, 1), progress: bool
     for group, seeds in todo:
         if not seeds:
             continue
-        group.directory.mkdir(parents=True, exist_ok=True)
-        (group.directory / LABEL).write_text(group.method + "\n")
+        if is_writer():
+            group.directory.mkdir(parents=True, exist_ok=True)
+            (group.directory / LABEL).write_text(group.method + "\n")
         resumable = [s for s in seeds if checkpoints(group.directory / f"seed{s}")]
         fresh = [s for s in seeds if s not in resumable]
         bar.set_postfix(run=f"{group.task}/{group.method}")

@@ -25,6 +25,7 @@ from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_
 from tqdm.auto import tqdm
 
 from ..config import AlgorithmConfig
+from ..distributed import DistributedError
 from ..map_elites import policy_keys
 from ._brax_compat import brax_numpy, replicated_shim
 
@@ -149,6 +150,8 @@ class PPOConfig(AlgorithmConfig):
         """One PPO run per seed, one after another (Brax's trainer is not vmapped)."""
         if resume:
             raise ValueError("ppo runs keep no checkpoints, so --resume cannot continue one; rerun it")
+        if jax.process_count() > 1:
+            raise DistributedError("ppo runs in one process: run it without --coordinator or --distributed")
         env = experiment.env.build()
         if seeds is None:
             return [self._run(experiment, env, progress=progress, overwrite=overwrite)]
