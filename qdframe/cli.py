@@ -14,6 +14,7 @@ import yaml
 from pydantic import ValidationError
 
 from .devices import expose_cpu_cores
+from .distributed import DistributedError, initialize, is_writer
 from .outputs import OutputDirectoryError
 
 PRESETS = resources.files("qdframe") / "presets"
@@ -130,7 +131,7 @@ def command_run(arguments: argparse.Namespace) -> int:
             return 2
     try:
         return _run(experiments, arguments, seeds, base)
-    except OutputDirectoryError as error:
+    except (OutputDirectoryError, DistributedError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
 
@@ -156,8 +157,9 @@ def _run(experiments: dict, arguments: argparse.Namespace, seeds: list[int] | No
         results = experiment.run_seeds(chosen, parallel=arguments.parallel_seeds, **options)
         runs[name] = (chosen, results)
     summary_dir = base if base is not None else Path("runs") / "-vs-".join(experiments)
-    print(write_summary(summary_dir, runs))
-    print(f"results in {summary_dir}")
+    if is_writer():
+        print(write_summary(summary_dir, runs))
+        print(f"results in {summary_dir}")
     return 0
 
 
@@ -204,7 +206,7 @@ def command_study(arguments: argparse.Namespace) -> int:
         return 2
     try:
         groups = run_study(spec, part=part, progress=not arguments.quiet)
-    except (StudyError, OutputDirectoryError) as error:
+    except (StudyError, OutputDirectoryError, DistributedError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     runs = sum(len(group.seeds) for group in groups)
@@ -224,6 +226,27 @@ def _compile_cache_options(command: argparse.ArgumentParser) -> None:
     cache.add_argument(
         "--no-compile-cache", dest="compile_cache", action="store_const", const=None, help="compile afresh"
     )
+
+
+def _distributed_options(command: argparse.ArgumentParser) -> None:
+    hosts = command.add_argument_group(
+        "several hosts", "one run over several processes, which process 0 writes (docs/scaling.md)"
+    )
+    hosts.add_argument("--coordinator", metavar="HOST:PORT", help="process 0's address, the same for all")
+    hosts.add_argument("--num-processes", type=int, metavar="N", help="how many processes the run has")
+    hosts.add_argument("--process-id", type=int, metavar="I", help="this process's index, 0 to N-1")
+    hosts.add_argument(
+        "--distributed",
+        action="store_true",
+        help="find the other processes in the cluster's environment (SLURM, Open MPI, TPU pods)",
+    )
+
+
+def join_processes(arguments: argparse.Namespace) -> None:
+    """Join the run's other processes if the flags ask for it (`qdframe.distributed.initialize`)."""
+    given = [getattr(arguments, name, None) for name in ("coordinator", "num_processes", "process_id")]
+    if getattr(arguments, "distributed", False) or any(value is not None for value in given):
+        initialize(*given)
 
 
 def command_report(arguments: argparse.Namespace) -> int:
@@ -284,12 +307,14 @@ def parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     _compile_cache_options(run)
+    _distributed_options(run)
     run.set_defaults(handler=command_run)
     study = sub.add_parser("study", help="run a study's grid of methods, tasks and seeds (resumable)")
     study.add_argument("study", help="the study's YAML file (see studies/)")
     study.add_argument("--shard", default=None, metavar="I/N", help="run only the I-th of N disjoint parts")
     study.add_argument("--quiet", action="store_true", help="no progress bar")
     _compile_cache_options(study)
+    _distributed_options(study)
     study.set_defaults(handler=command_study)
     listing = sub.add_parser("list", help="list registered components and presets")
     listing.set_defaults(handler=command_list)
@@ -309,10 +334,16 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``qdframe`` command; returns the exit status.
 
     Every CPU core is shown to JAX as a device, so that seeds run side by side
-    are spread over the cores (see `qdframe.devices`).
+    are spread over the cores (see `qdframe.devices`); then, if asked, the
+    process joins the others of a run over several hosts, before JAX computes.
     """
     expose_cpu_cores()
     arguments = parser().parse_args(argv)
+    try:
+        join_processes(arguments)
+    except DistributedError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     return arguments.handler(arguments)
 
 
