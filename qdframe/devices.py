@@ -94,9 +94,11 @@ def _copies(leaf: jax.Array, sharding: NamedSharding) -> jax.Array:
     """``leaf`` replicated over ``sharding``'s devices, from copies made on this process alone.
 
     ``jax.device_put`` would refuse a committed array for other processes'
-    devices, and compare any other array across the processes first.
+    devices, and compare any other array across the processes first. The
+    copies go in the mesh's order of devices, which random keys need.
     """
     if leaf.sharding == sharding:
         return leaf
-    copies = [jax.device_put(leaf, device) for device in sharding.addressable_devices]
+    devices = sharding.addressable_devices_indices_map(leaf.shape)
+    copies = [jax.device_put(leaf, device) for device in devices]
     return jax.make_array_from_single_device_arrays(leaf.shape, sharding, copies)
