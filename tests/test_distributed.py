@@ -56,9 +56,10 @@ def without_cluster() -> dict[str, str]:
     return kept | {"XLA_FLAGS": "--xla_force_host_platform_device_count=1", "JAX_PLATFORMS": "cpu"}
 
 
-def qdframe(directory: Path, *command: str) -> subprocess.Popen:
+def python(directory: Path, *command: str) -> subprocess.Popen:
+    """``python *command`` in ``directory``, its output (and errors) piped."""
     return subprocess.Popen(
-        [sys.executable, "-m", "qdframe", *command],
+        [sys.executable, *command],
         cwd=directory,
         env=without_cluster(),
         stdout=subprocess.PIPE,
@@ -77,12 +78,14 @@ def finish(processes: list[subprocess.Popen]) -> list[str]:
             process.kill()
 
 
-def run_two_processes(directories: list[Path], *extra: str) -> list[str]:
-    """``qdframe run`` as processes 0 and 1 of one run, each in its directory; their outputs."""
-    joined = ["--coordinator", f"localhost:{free_port()}", "--num-processes", "2"]
+def join_two(directories: list[Path], *command: str) -> list[str]:
+    """``python *command`` as processes 0 and 1 of one run, each in its directory; their outputs.
+
+    Each gets ``--coordinator HOST:PORT --num-processes 2 --process-id I`` after ``command``.
+    """
+    joined = ["--coordinator", f"localhost:{free_port()}", "--num-processes", "2", "--process-id"]
     processes = [
-        qdframe(directory, *arguments(*extra, *joined, "--process-id", str(index)))
-        for index, directory in enumerate(directories)
+        python(directory, *command, *joined, str(index)) for index, directory in enumerate(directories)
     ]
     outputs = finish(processes)
     for process, output in zip(processes, outputs, strict=True):
@@ -102,13 +105,39 @@ def assert_same_archive(one: Path, other: Path) -> None:
             np.testing.assert_array_equal(a[name], b[name], err_msg=name, strict=True)
 
 
+GATHER = """
+import sys
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from qdframe.distributed import initialize, local
+initialize(sys.argv[2], int(sys.argv[4]), int(sys.argv[6]))
+mesh = Mesh(np.asarray(jax.devices()), ("process",))
+values = np.arange(6.0).reshape(2, 3)
+rows = NamedSharding(mesh, PartitionSpec("process"))
+split = jax.make_array_from_callback(values.shape, rows, values.__getitem__)
+whole = jax.device_put(values, NamedSharding(mesh, PartitionSpec()))
+assert not split.is_fully_addressable and not whole.is_fully_addressable
+np.testing.assert_array_equal(local(split), values)
+np.testing.assert_array_equal(local(whole), values)
+print("same")
+"""
+"""Each process puts its row of an array split over both, then takes all of it (and of a replicated one)."""
+
+
+@pytest.mark.slow
+def test_each_process_takes_the_whole_of_an_array_split_over_processes(tmp_path):
+    outputs = join_two([tmp_path, tmp_path], "-c", GATHER)
+    assert [output.splitlines()[-1] for output in outputs] == ["same", "same"]
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The run alone on the session's two CPU devices, and as two processes of one device each."""
     alone, first, second = (tmp_path_factory.mktemp(name) for name in ("alone", "process0", "process1"))
     with contextlib.chdir(alone):
         assert main(arguments()) == 0
-    outputs = run_two_processes([first, second])
+    outputs = join_two([first, second], "-m", "qdframe", *arguments())
     assert outputs[0].splitlines()[-3:] == outputs[1].splitlines()[-3:]  # the same best fitness
     return {"alone": alone / "run", "process0": first, "process1": second}
 
@@ -129,7 +158,7 @@ def test_both_processes_resume_from_the_checkpoint_they_share(runs):
     (run / "checkpoints" / "generation-000000010.npz").unlink()
     (run / "archive.npz").unlink()
     (runs["process1"] / "run").symlink_to(run)  # a filesystem both processes share
-    run_two_processes([runs["process0"], runs["process1"]], "--resume")
+    join_two([runs["process0"], runs["process1"]], "-m", "qdframe", *arguments("--resume"))
     assert_same_archive(runs["alone"], run)
     after = metrics(run)
     assert [row["generation"] for row in after] == [str(generation) for generation in range(1, 11)]
@@ -152,7 +181,7 @@ def test_flags_that_cannot_join_processes_exit_with_one_line(flags, message, cap
 
 
 def test_distributed_without_a_cluster_exits_with_one_line(tmp_path):
-    process = qdframe(tmp_path, "run", "pointmaze-occupancy", "--distributed")
+    process = python(tmp_path, "-m", "qdframe", "run", "pointmaze-occupancy", "--distributed")
     [output] = finish([process])
     assert process.returncode == 2, output
     assert output.startswith("error: cannot join the other processes") and output.count("\n") == 1
