@@ -12,10 +12,11 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jax.sharding import Mesh, PartitionSpec
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float, Int, PyTree
 
 from .protocols import Archive, Descriptor, Emitter, Scorer
+from .replay import ReplayBuffer
 from .types import Descriptors, Evaluation, Fitness, Genotypes, Key, Rollout
 
 POPULATION = "population"
@@ -39,7 +40,8 @@ class MAPElites(eqx.Module):
     each of its devices scores and describes its share of every batch (along
     `POPULATION`, no communication) and insertion then sees the whole batch; the
     result does not depend on the device count, since every policy's
-    randomness comes from its own key.
+    randomness comes from its own key. A replay buffer in the emitter's state
+    is split by rows over the mesh, each device storing its part.
     """
 
     scorer: Scorer
@@ -64,7 +66,7 @@ class MAPElites(eqx.Module):
         archive, evaluation = self.insert(archive, genotypes, fitness, rollout, features, descriptors)
         return QDState(
             archive=archive,
-            emitter_state=self.emitter.init(archive, evaluation, key=emitter_key),
+            emitter_state=self._split_replay_rows(self.emitter.init(archive, evaluation, key=emitter_key)),
             descriptor_state=descriptor_state,
             key=key,
             generation=jnp.zeros((), jnp.int32),
@@ -92,6 +94,7 @@ class MAPElites(eqx.Module):
                 changed, lambda a, s: self.redescribe(a, s), lambda a, _: a, archive, descriptor_state
             )
         emitter_state = self.emitter.tell(state.emitter_state, archive, evaluation, key=tell_key)
+        emitter_state = self._split_replay_rows(emitter_state)
         state = QDState(
             archive=archive,
             emitter_state=emitter_state,
@@ -139,6 +142,20 @@ class MAPElites(eqx.Module):
             )
 
         return sharded
+
+    def _split_replay_rows(self, tree: PyTree) -> PyTree:
+        """``tree`` with every replay buffer's rows split over ``mesh`` (where they split evenly)."""
+        if self.mesh is None:
+            return tree
+        rows = NamedSharding(self.mesh, PartitionSpec(POPULATION))
+
+        def split(node: PyTree) -> PyTree:
+            if not isinstance(node, ReplayBuffer) or node.capacity % self.mesh.size:
+                return node
+            data = jax.tree.map(lambda leaf: jax.lax.with_sharding_constraint(leaf, rows), node.data)
+            return eqx.tree_at(lambda buffer: buffer.data, node, data)
+
+        return jax.tree.map(split, tree, is_leaf=lambda node: isinstance(node, ReplayBuffer))
 
     def insert(
         self,

@@ -1,0 +1,124 @@
+"""One population over several devices: the same archive whatever the device count.
+
+Each device scores and describes its share of a batch; every policy's
+randomness is its own key's, so with 1, 2 or 8 devices iso-line MAP-Elites
+keeps bit-identical archives, and PGA-ME (whose critic trains on the whole
+batch) the same archive up to float rounding. The test session has 2 CPU
+devices; 8 are forced in a subprocess.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import equinox as eqx
+import jax
+import numpy as np
+import pytest
+from jax.sharding import NamedSharding, PartitionSpec
+
+from qdframe import Experiment
+from qdframe.map_elites import run_compiled
+from qdframe.replay import ReplayBuffer
+
+ISO_LINE = {
+    "env": {"name": "point-maze", "episode_length": 40},
+    "policy": {"name": "mlp", "hidden": [8]},
+    "descriptor": {"name": "occupancy", "bins": 16, "samples": 500},
+    "archive": {"name": "cvt", "centroids": 32},
+    "scorer": {"name": "rollout", "random_starts": True},  # every policy's start from its own key
+    "batch_size": 16,
+    "generations": 12,
+    "log_every": 6,
+}
+PGA = ISO_LINE | {
+    "descriptor": {"name": "last-position"},
+    "archive": {"name": "cvt", "centroids": 32, "samples": 1000},
+    "emitter": {
+        "name": "pga-me",
+        "td3": {
+            "critic_hidden": [8],
+            "critic_training_steps": 3,
+            "pg_training_steps": 2,
+            "replay_size": 2000,
+            "transitions_batch": 32,
+        },
+    },
+    "generations": 4,
+    "log_every": 4,
+}
+
+
+def final_archive(config: dict, devices: int) -> dict[str, np.ndarray]:
+    """The archive's arrays after a run of ``config`` with its batch over ``devices`` devices."""
+    experiment = Experiment.model_validate(config | {"algorithm": {"name": "map-elites", "devices": devices}})
+    archive = experiment.run(progress=False).state.archive
+    assert np.isfinite(np.asarray(archive.fitness)).sum() > 1  # elites were kept
+    paths = jax.tree_util.tree_leaves_with_path(archive)
+    return {jax.tree_util.keystr(path): np.asarray(leaf) for path, leaf in paths}
+
+
+def test_iso_line_archives_are_bit_identical_on_one_and_two_devices():
+    one, two = final_archive(ISO_LINE, 1), final_archive(ISO_LINE, 2)
+    for name in one:
+        np.testing.assert_array_equal(one[name], two[name], err_msg=name)
+
+
+@pytest.mark.slow
+def test_iso_line_archives_are_bit_identical_on_one_two_and_eight_devices():
+    script = """
+import json, numpy as np
+from test_population_devices import ISO_LINE, final_archive
+runs = {n: final_archive(ISO_LINE, n) for n in (1, 2, 8)}
+print(json.dumps({n: all(np.array_equal(runs[1][k], run[k]) for k in run) for n, run in runs.items()}))
+"""
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=8"
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=os.path.dirname(__file__),
+        env=os.environ | {"XLA_FLAGS": flags},
+        check=True,
+    )
+    assert json.loads(done.stdout.splitlines()[-1]) == {"1": True, "2": True, "8": True}
+
+
+@pytest.mark.slow
+def test_pga_me_archives_agree_on_one_and_two_devices_and_the_replay_rows_are_split():
+    one, two = final_archive(PGA, 1), final_archive(PGA, 2)
+    for name in one:
+        np.testing.assert_allclose(one[name], two[name], rtol=1e-4, atol=1e-5, err_msg=name)
+    experiment = Experiment.model_validate(PGA | {"algorithm": {"name": "map-elites", "devices": 2}})
+    assembly = experiment.build()
+    nodes = jax.tree.leaves(assembly.state.emitter_state, is_leaf=lambda n: isinstance(n, ReplayBuffer))
+    [buffer] = [node for node in nodes if isinstance(node, ReplayBuffer)]
+    rows = NamedSharding(assembly.algorithm.mesh, PartitionSpec("population"))
+    for leaf in jax.tree.leaves(buffer.data):
+        assert leaf.sharding.is_equivalent_to(rows, leaf.ndim)
+
+
+def test_the_compiled_generation_keeps_the_archive_whole_on_every_device():
+    experiment = Experiment.model_validate(ISO_LINE | {"algorithm": {"name": "map-elites", "devices": 2}})
+    assembly = experiment.build()
+    mesh = assembly.algorithm.mesh
+    assert mesh is not None and mesh.devices.size == 2
+    whole = NamedSharding(mesh, PartitionSpec())
+    jaxpr = str(jax.make_jaxpr(lambda s: assembly.algorithm.step(s))(assembly.state))
+    assert jaxpr.count("shard_map") == 2  # scoring and describing, each device its share
+    inputs = jax.tree.leaves(eqx.filter(assembly.state, eqx.is_array))
+    assert all(leaf.sharding.is_equivalent_to(whole, leaf.ndim) for leaf in inputs)
+    final, _ = run_compiled(assembly.algorithm, assembly.state, 2)  # the state is donated
+    outputs = jax.tree.leaves(eqx.filter(final, eqx.is_array))
+    assert all(leaf.sharding.is_equivalent_to(whole, leaf.ndim) for leaf in outputs)
+
+
+def test_a_batch_that_does_not_split_over_the_devices_is_refused_at_validation():
+    with pytest.raises(ValueError, match=r"algorithm\.devices.*batch_size 16.*3 devices"):
+        Experiment.model_validate(ISO_LINE | {"algorithm": {"name": "map-elites", "devices": 3}})
+    with pytest.raises(ValueError, match=r"algorithm\.devices: 64 devices asked for, 2 available"):
+        Experiment.model_validate(
+            ISO_LINE | {"batch_size": 64, "algorithm": {"name": "map-elites", "devices": 64}}
+        ).build()
