@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar
 
 from jaxtyping import PyTree
 from pydantic import BaseModel, ConfigDict
 
-from .protocols import Archive, Descriptor, Emitter, Env, Scorer
+from .protocols import Archive, Descriptor, Emitter, Env, Logger, Scorer
 from .types import Genotypes, Key
 
 if TYPE_CHECKING:
@@ -97,6 +98,20 @@ class EmitterConfig(ComponentConfig):
         """Make the emitter for ``env``, proposing ``batch_size`` offspring per generation."""
 
 
+class LoggerConfig(ComponentConfig):
+    """Configures where a run's metrics go; registered under ``qdframe.loggers``."""
+
+    group: ClassVar[str] = "loggers"
+
+    @abc.abstractmethod
+    def build(self, experiment: Experiment, output_dir: Path) -> Logger:
+        """A logger of ``experiment``'s run, writing under ``output_dir`` (the experiment's own).
+
+        Built only for a run with an output directory (without one nothing is
+        logged), before anything compiles: a missing optional package fails here.
+        """
+
+
 class AlgorithmConfig(ComponentConfig):
     """Configures what an experiment runs; registered under ``qdframe.algorithms``.
 
@@ -130,6 +145,7 @@ CONFIG_BASES: dict[str, type[ComponentConfig]] = {
         DescriptorConfig,
         ArchiveConfig,
         EmitterConfig,
+        LoggerConfig,
         AlgorithmConfig,
     )
 }

@@ -1,10 +1,13 @@
-"""The five protocols that qdframe's components implement.
+"""The protocols that qdframe's components implement.
 
-Each protocol is small and keeps all state explicit (the optax idea): a
-component is an immutable equinox module (configuration and fixed arrays such as
-centroids), and anything that changes during a run is passed in and returned.
-The MAP-Elites loop only composes these protocols, so any implementation, ours
-or a plugin's, can stand in for any other.
+The first five run inside compiled programs. Each is small and keeps all state
+explicit (the optax idea): a component is an immutable equinox module
+(configuration and fixed arrays such as centroids), and anything that changes
+during a run is passed in and returned. The MAP-Elites loop only composes these
+protocols, so any implementation, ours or a plugin's, can stand in for any other.
+
+`Logger` is the host-side one: a plain Python object with open files or a
+connection, called between compiled chunks and never traced.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from .types import (
     Improvement,
     Key,
     Layout,
+    MetricRows,
     Rollout,
 )
 
@@ -264,4 +268,33 @@ class Emitter(Protocol):
 
     def tell(self, state: PyTree, archive: Archive, evaluation: Evaluation, *, key: Key) -> PyTree:
         """The state after seeing how its offspring fared (``archive`` already holds them)."""
+        ...
+
+
+@runtime_checkable
+class Logger(Protocol):
+    """Where a run's metrics go, one row per generation; host-side, unlike the protocols above.
+
+    It is stateful (an open file, a writer, a connection) and is called on the
+    host between compiled chunks, never inside one. ``start`` comes once, before
+    the first chunk; ``log`` after every chunk, with that chunk's rows; ``close``
+    after the last.
+    """
+
+    def start(self, columns: tuple[str, ...], history: MetricRows) -> None:
+        """Begin logging rows of ``columns`` (``generation`` among them).
+
+        ``history`` holds the rows of the generations already run, from the
+        checkpoint a resumed run starts from (``{}`` for a fresh run). A logger
+        keeps them (or writes them again) and drops, where its backend allows,
+        whatever an interrupted run logged after them.
+        """
+        ...
+
+    def log(self, rows: MetricRows) -> None:
+        """Record ``rows``, durably enough that a run killed later keeps them."""
+        ...
+
+    def close(self) -> None:
+        """Flush and release what ``start`` opened."""
         ...

@@ -15,6 +15,7 @@ from typing import NamedTuple, TypeAlias
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, Int, PRNGKeyArray, PyTree
 
 Key: TypeAlias = PRNGKeyArray
@@ -135,3 +136,9 @@ class Evaluation(eqx.Module):
 
 
 Metrics: TypeAlias = dict[str, Float[Array, "*generations"]]
+
+MetricRows: TypeAlias = dict[str, np.ndarray | list]
+"""Metrics back on the host: one sequence per column, all of one length (a row per generation).
+
+``None`` in a list is a value the run does not have (PPO's archive columns); loggers leave it out.
+"""
