@@ -95,6 +95,7 @@ def command_run(arguments: argparse.Namespace) -> int:
     vmapped program, and a summary over seeds and configs is written.
     """
     from .experiment import Experiment
+    from .loggers import MissingPackageError
 
     if arguments.compile_cache is not None:
         use_compile_cache(arguments.compile_cache)
@@ -119,7 +120,7 @@ def command_run(arguments: argparse.Namespace) -> int:
             return 2
     try:
         return _run(experiments, arguments, seeds, base)
-    except OutputDirectoryError as error:
+    except (OutputDirectoryError, MissingPackageError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
 

@@ -34,11 +34,15 @@ if TYPE_CHECKING:
     from .run import RunResult
 
 
-def _choice(group: str, default: str) -> Any:
-    """A field accepting any registered component of ``group``, chosen by its ``name``."""
+def _component(group: str) -> Any:
+    """Any registered component of ``group``, chosen by its ``name``."""
     configs = tuple(components(group).values())
-    annotation = configs[0] if len(configs) == 1 else Annotated[Union[configs], Field(discriminator="name")]  # noqa: UP007
-    return Annotated[annotation, Field(default_factory=lambda: lookup(group, default)())]
+    return configs[0] if len(configs) == 1 else Annotated[Union[configs], Field(discriminator="name")]  # noqa: UP007
+
+
+def _choice(group: str, default: str) -> Any:
+    """A field accepting any registered component of ``group``, ``default`` if left out."""
+    return Annotated[_component(group), Field(default_factory=lambda: lookup(group, default)())]
 
 
 class Assembly(eqx.Module):
@@ -73,6 +77,7 @@ class Experiment(BaseModel):
     log_every: PositiveInt = 50
     checkpoint_every: PositiveInt | None = None
     checkpoint_keep: PositiveInt = 2
+    loggers: tuple[_component("loggers"), ...] = Field(default_factory=lambda: (lookup("loggers", "csv")(),))
 
     @field_validator("checkpoint_every")
     @classmethod
@@ -85,6 +90,24 @@ class Experiment(BaseModel):
         if every is not None and log_every is not None and every % log_every:
             raise ValueError(f"must be a multiple of log_every ({log_every}), got {every}")
         return every
+
+    @field_validator("loggers")
+    @classmethod
+    def _csv_where_there_is_an_output_dir(cls, loggers: tuple, info: Any) -> tuple:
+        """``metrics.csv`` is the record that resume, summaries, studies and reports read; each logger once.
+
+        ``info`` as for ``checkpoint_every``.
+        """
+        names = [logger.name for logger in loggers]
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            raise ValueError(f"{', '.join(twice)} given more than once; each logger runs at most once")
+        if info.data.get("output_dir") is not None and "csv" not in names:
+            raise ValueError(
+                "must include the csv logger when output_dir is set: metrics.csv is the run's record, "
+                "which resume, summaries, studies and reports read"
+            )
+        return loggers
 
     @model_validator(mode="after")
     def _only_fields_the_algorithm_uses(self) -> Experiment:

@@ -1,12 +1,12 @@
-"""``metrics.csv``: the columns every run logs, and a writer that flushes them chunk by chunk."""
+"""What a run logs: the columns of every run, and an experiment's loggers (`qdframe.loggers`) as one."""
 
 from __future__ import annotations
 
-import csv
 from typing import TYPE_CHECKING
 
 import jax
-import numpy as np
+
+from .types import MetricRows
 
 if TYPE_CHECKING:
     from .experiment import Experiment
@@ -21,7 +21,7 @@ METRIC_COLUMNS = (
     "rejected",
     "seconds",
 )
-"""The columns of every run's ``metrics.csv``; an archive's further metrics follow them (`metric_columns`)."""
+"""The columns every run logs; an archive's further metrics follow them (`metric_columns`)."""
 
 
 def metric_columns(archive: Archive) -> tuple[str, ...]:
@@ -30,31 +30,34 @@ def metric_columns(archive: Archive) -> tuple[str, ...]:
     return METRIC_COLUMNS + tuple(sorted(set(reported) - set(METRIC_COLUMNS)))
 
 
-class MetricsWriter:
-    """Writes ``config.json`` at once and ``metrics.csv`` chunk by chunk (nothing if no output dir).
+class RunLog:
+    """An experiment's loggers as one `Logger`, and its ``config.json``; nothing at all without an output dir.
 
-    ``rows`` are the metrics of generations already run (from a checkpoint);
-    ``metrics.csv`` is rewritten with them, dropping rows a killed run wrote after
-    its last checkpoint.
+    Making it builds every logger, so a logger whose package is missing fails
+    before anything compiles; ``start`` writes ``config.json`` (the run that the
+    directory holds) and starts them.
     """
 
-    def __init__(self, experiment: Experiment, rows: dict[str, np.ndarray], columns: tuple[str, ...]):
-        self.file, self.columns = None, columns
+    def __init__(self, experiment: Experiment):
         out = experiment.output_dir
+        self.experiment = experiment
+        self.loggers = [] if out is None else [config.build(experiment, out) for config in experiment.loggers]
+
+    def start(self, columns: tuple[str, ...], history: MetricRows) -> None:
+        """Write ``config.json``, then start every logger with ``history`` (a checkpoint's rows or ``{}``)."""
+        out = self.experiment.output_dir
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
-            (out / "config.json").write_text(experiment.model_dump_json(indent=2))
-            self.file = (out / "metrics.csv").open("w", newline="")
-            self.writer = csv.writer(self.file)
-            self.writer.writerow(columns)
-            self.append(rows)
+            (out / "config.json").write_text(self.experiment.model_dump_json(indent=2))
+        for logger in self.loggers:
+            logger.start(columns, history)
 
-    def append(self, metrics: dict[str, np.ndarray | list]) -> None:
-        """Rows of ``metrics`` (one sequence per column; ``None`` writes an empty cell), flushed."""
-        if self.file is not None and metrics:
-            self.writer.writerows(zip(*(metrics[column] for column in self.columns), strict=True))
-            self.file.flush()
+    def log(self, rows: MetricRows) -> None:
+        """Hand ``rows`` to every logger."""
+        for logger in self.loggers:
+            logger.log(rows)
 
     def close(self) -> None:
-        if self.file is not None:
-            self.file.close()
+        """Close every logger."""
+        for logger in self.loggers:
+            logger.close()

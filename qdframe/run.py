@@ -1,9 +1,10 @@
 """The public run API: an experiment's generations in compiled chunks, one seed or several side by side.
 
 Generations run ``log_every`` at a time inside one compiled ``lax.scan``; the
-host only wakes between chunks to append to ``metrics.csv`` (flushed, so a
-killed run keeps every finished chunk) and to update the progress bar. What
-happens between chunks has its own modules: `qdframe.metrics_log` (the CSV),
+host only wakes between chunks to hand the rows to the run's loggers
+(``metrics.csv``, flushed, so a killed run keeps every finished chunk) and to
+update the progress bar. What happens between chunks has its own modules:
+`qdframe.metrics_log` (the columns and the loggers, `qdframe.loggers`),
 `qdframe.checkpoint` (checkpoints and resume), `qdframe.outputs` (the output
 directory and a finished run's files), `qdframe.memory` (how many seeds fit) and
 `qdframe.devices` (seeds over devices).
@@ -29,7 +30,7 @@ from .checkpoint import resume_runs, save_checkpoint
 from .devices import devices_for, shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
 from .memory import seeds_that_fit
-from .metrics_log import MetricsWriter, metric_columns
+from .metrics_log import RunLog, metric_columns
 from .outputs import claim_output, write_results
 
 if TYPE_CHECKING:
@@ -168,14 +169,16 @@ def run_together(
     One experiment runs as it is; several run as one program that maps over the
     seeds (`run_mapped`: each seed computes what it computes alone), with the seed
     axis split over the devices (`shard_seeds`). Generations run
-    ``log_every`` at a time; after each chunk every run's ``metrics.csv`` is
-    appended and flushed, and every ``checkpoint_every`` generations each run
+    ``log_every`` at a time; after each chunk every run's loggers get its rows
+    (``metrics.csv`` appended and flushed), and every ``checkpoint_every`` generations each run
     writes a checkpoint. ``resume`` continues from the newest checkpoint all
     runs have; ``overwrite`` replaces an output directory holding another run.
     ``env`` is the experiments' built env, built here if not given.
     """
     start = time.perf_counter()
     first = experiments[0]
+    # Loggers first: one whose package is missing fails before any output is claimed or compiled.
+    logs = [RunLog(experiment) for experiment in experiments]
     for experiment in experiments:
         claim_output(experiment, resume=resume, overwrite=overwrite)
     env = first.env.build() if env is None else env
@@ -193,7 +196,8 @@ def run_together(
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
         state = shard_seeds(stack_trees(states), len(assemblies))
         advance = functools.partial(run_mapped, devices=devices_for(len(assemblies)))
-    writers = [MetricsWriter(e, rows, columns) for e, rows in zip(experiments, history, strict=True)]
+    for log, rows in zip(logs, history, strict=True):
+        log.start(columns, rows)
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
     bar = tqdm(
         total=first.generations,
@@ -215,13 +219,13 @@ def run_together(
         )
         metrics["seconds"] = np.full((len(experiments), chunk), elapsed)
         done += chunk
-        for i, (experiment, writer) in enumerate(zip(experiments, writers, strict=True)):
+        for i, (experiment, log) in enumerate(zip(experiments, logs, strict=True)):
             rows = {name: metrics[name][i] for name in columns}
             history[i] = {
                 name: np.concatenate([history[i][name], rows[name]]) if history[i] else rows[name]
                 for name in columns
             }
-            writer.append(rows)
+            log.log(rows)
             every = experiment.checkpoint_every
             if experiment.output_dir is not None and every is not None and done % every == 0:
                 own = state if len(experiments) == 1 else _index(state, i)
@@ -233,10 +237,10 @@ def run_together(
         )
     bar.close()
     results = []
-    for i, (experiment, writer) in enumerate(zip(experiments, writers, strict=True)):
+    for i, (experiment, log) in enumerate(zip(experiments, logs, strict=True)):
         final = state if len(experiments) == 1 else _index(state, i)
         own = algorithm if len(experiments) == 1 else _index(algorithm, i)
-        writer.close()
+        log.close()
         if experiment.output_dir is not None:
             write_results(experiment.output_dir, env, own, final, history[i], experiment.batch_size)
         results.append(

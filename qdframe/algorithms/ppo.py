@@ -159,17 +159,18 @@ class PPOConfig(AlgorithmConfig):
     def _run(self, experiment: Experiment, env: Env, *, progress: bool, overwrite: bool) -> RunResult:
         from brax.training.agents.ppo import networks, train
 
-        from ..metrics_log import METRIC_COLUMNS, MetricsWriter
+        from ..metrics_log import METRIC_COLUMNS, RunLog
         from ..outputs import claim_output
         from ..run import RunResult
 
+        log = RunLog(experiment)
         claim_output(experiment, resume=False, overwrite=overwrite)
         start = time.perf_counter()
         budget = plan_budget(experiment.generations, experiment.batch_size, env.episode_length, self.per_step)
         # The scorer's start state from the same key as a QD run of this seed (`Experiment.build`).
         scorer = experiment.scorer.build(env, key=jax.random.split(jax.random.key(experiment.seed), 5)[0])
         columns = METRIC_COLUMNS + COLUMNS_ADDED
-        writer = MetricsWriter(experiment, {}, columns)
+        log.start(columns, {})
         rows: dict[str, list] = {column: [] for column in columns}
         best: dict = {"fitness": -np.inf, "policy": None}
         bar = tqdm(
@@ -191,7 +192,7 @@ class PPOConfig(AlgorithmConfig):
             }
             for column in columns:
                 rows[column].append(row[column])
-            writer.append({column: [row[column]] for column in columns})
+            log.log({column: [row[column]] for column in columns})
             bar.update(min(row["generation"], experiment.generations) - bar.n)
             bar.set_postfix(best=f"{best['fitness']:.2f}")
 
@@ -222,7 +223,7 @@ class PPOConfig(AlgorithmConfig):
                 max_devices_per_host=self.devices,
             )
         bar.close()
-        writer.close()
+        log.close()
         history = {column: np.asarray(values, dtype=float) for column, values in rows.items()}
         if experiment.output_dir is not None:
             _write_results(experiment.output_dir, env, scorer, best["policy"], params, history)
