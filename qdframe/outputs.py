@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import equinox as eqx
 import jax
@@ -33,9 +33,20 @@ RUN_FILES = (
 )
 """What a run writes into its output directory (besides ``checkpoints/``); ``overwrite`` removes them."""
 
+LOGGING_FIELDS = ("loggers",)
+"""Experiment fields that say where a run is logged, not what it computes."""
+
 
 class OutputDirectoryError(ValueError):
     """An output directory already holds another run, or a run that should be resumed."""
+
+
+def run_identity(config: dict[str, Any]) -> dict[str, Any]:
+    """An experiment's JSON without its `LOGGING_FIELDS`: what two configs of one run share.
+
+    A run resumed with other loggers, or written before they existed, is the same run.
+    """
+    return {key: value for key, value in config.items() if key not in LOGGING_FIELDS}
 
 
 def claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> None:
@@ -49,8 +60,8 @@ def claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> No
         for old in [*checkpoints(out), *(out / name for name in RUN_FILES)]:
             old.unlink(missing_ok=True)
         return
-    held = json.loads((out / "config.json").read_text())
-    wanted = json.loads(experiment.model_dump_json())
+    held = run_identity(json.loads((out / "config.json").read_text()))
+    wanted = run_identity(json.loads(experiment.model_dump_json()))
     if held != wanted:
         changed = sorted(key for key in held.keys() | wanted.keys() if held.get(key) != wanted.get(key))
         raise OutputDirectoryError(

@@ -35,6 +35,7 @@ from tqdm.auto import tqdm
 from .checkpoint import checkpoints
 from .cli import apply_override, format_validation_error, load_raw, parse_seeds
 from .experiment import Experiment
+from .outputs import run_identity
 
 PLAN = "study.json"
 """The resolved grid, written to the study's output directory: every run's label and config."""
@@ -168,10 +169,11 @@ def shard(groups: list[Group], index: int, count: int) -> list[Group]:
 
 
 def _resolved(groups: list[Group]) -> dict[str, Any]:
-    """Every run's config, keyed ``task/method/seed<k>``, as `PLAN` records it."""
+    """Every run's config (its `run_identity`), keyed ``task/method/seed<k>``, as `PLAN` records it."""
     return {
-        f"{group.task}/{group.method}/seed{seed}": json.loads(group.experiment.model_dump_json())
-        | {"seed": seed, "output_dir": None}
+        f"{group.task}/{group.method}/seed{seed}": run_identity(
+            json.loads(group.experiment.model_dump_json()) | {"seed": seed, "output_dir": None}
+        )
         for group in groups
         for seed in group.seeds
     }
