@@ -43,6 +43,7 @@ nav:
       - Descriptors: api/descriptors.md
       - Archives: api/archives.md
       - Emitters: api/emitters.md
+      - Loggers: api/loggers.md
       - MAP-Elites loop: api/map-elites.md
       - Experiment, registry & config bases: api/experiment.md
       - CVT utilities: api/cvt.md
