@@ -93,7 +93,7 @@ class Experiment(BaseModel):
 
     @field_validator("loggers")
     @classmethod
-    def _csv_where_there_is_an_output_dir(cls, loggers: tuple, info: Any) -> tuple:
+    def _each_logger_once_and_csv_with_an_output_dir(cls, loggers: tuple, info: Any) -> tuple:
         """``metrics.csv`` is the record that resume, summaries, studies and reports read; each logger once.
 
         ``info`` as for ``checkpoint_every``.

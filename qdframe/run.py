@@ -170,9 +170,10 @@ def run_together(
     seeds (`run_mapped`: each seed computes what it computes alone), with the seed
     axis split over the devices (`shard_seeds`). Generations run
     ``log_every`` at a time; after each chunk every run's loggers get its rows
-    (``metrics.csv`` appended and flushed), and every ``checkpoint_every`` generations each run
-    writes a checkpoint. ``resume`` continues from the newest checkpoint all
-    runs have; ``overwrite`` replaces an output directory holding another run.
+    (``metrics.csv`` appended and flushed), and every ``checkpoint_every``
+    generations each run writes a checkpoint. ``resume`` continues from the
+    newest checkpoint all runs have; ``overwrite`` replaces an output directory
+    holding another run.
     ``env`` is the experiments' built env, built here if not given.
     """
     start = time.perf_counter()

@@ -10,6 +10,7 @@ checked at test time by the jaxtyping import hook:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import NamedTuple, TypeAlias
 
 import equinox as eqx
@@ -137,7 +138,7 @@ class Evaluation(eqx.Module):
 
 Metrics: TypeAlias = dict[str, Float[Array, "*generations"]]
 
-MetricRows: TypeAlias = dict[str, np.ndarray | list]
+MetricRows: TypeAlias = Mapping[str, np.ndarray | list]
 """Metrics back on the host: one sequence per column, all of one length (a row per generation).
 
 ``None`` in a list is a value the run does not have (PPO's archive columns); loggers leave it out.
