@@ -70,10 +70,13 @@ def test_list_prints_every_component_by_protocol(capsys):
         "descriptors:",
         "archives:",
         "emitters:",
+        "loggers:",
         "occupancy",
         "iso-line",
         "cvt",
         "grid",
+        "tensorboard",
+        "wandb",
     ):
         assert line in out
 

@@ -4,6 +4,7 @@ import csv
 import json
 import sys
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -185,7 +186,7 @@ def test_wandb_resumes_its_output_dirs_run_logs_at_generations_and_finishes(runs
     }
     assert run.logged == [(1, {"max_fitness": -5.0}), (2, {"max_fitness": -4.0})] and run.finished
     monkeypatch.chdir(tmp_path)
-    WandbLoggerConfig().build(experiment, type(tmp_path)("run")).start(("generation",), {})
+    WandbLoggerConfig().build(experiment, Path("run")).start(("generation",), {})
     assert runs[1].init["id"] == run.init["id"] and runs[1].init["name"] == "run"
     assert run_id(tmp_path / "other") != run.init["id"]
 
