@@ -171,4 +171,6 @@ def test_a_run_saved_before_an_option_existed_is_the_same_run():
     del saved["algorithm"]["devices"]  # as a qdframe without that option wrote it
     assert experiment.differs_from(saved) == []
     assert experiment.differs_from(saved | {"batch_size": 16}) == ["batch_size"]
-    assert experiment.differs_from(saved | {"no_such_field": 1}) == ["no_such_field"]
+    # a config this version cannot read is compared as written, its missing option included
+    assert experiment.differs_from(saved | {"no_such_field": 1}) == ["algorithm", "no_such_field"]
+    assert experiment.differs_from(saved | {"loggers": [{"name": "tensorboard"}]}) == []
