@@ -13,11 +13,16 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from .devices import expose_cpu_cores
+from .devices import DeviceCountError, expose_cpu_cores
+from .loggers import MissingPackageError
+from .memory import ProgramTooLargeError
 from .outputs import OutputDirectoryError
 
 PRESETS = resources.files("qdframe") / "presets"
 """Where the preset YAML files ship inside the package."""
+
+RUN_ERRORS = (OutputDirectoryError, MissingPackageError, ProgramTooLargeError, DeviceCountError)
+"""What a run refuses before it starts, said in one line (exit status 2)."""
 
 COMPILE_CACHE = Path(os.environ.get("QDFRAME_COMPILE_CACHE", Path.home() / ".cache" / "qdframe" / "compiled"))
 """Where ``qdframe run`` keeps compiled programs (``QDFRAME_COMPILE_CACHE`` moves it)."""
@@ -106,7 +111,6 @@ def command_run(arguments: argparse.Namespace) -> int:
     vmapped program, and a summary over seeds and configs is written.
     """
     from .experiment import Experiment
-    from .loggers import MissingPackageError
 
     if arguments.compile_cache is not None:
         use_compile_cache(arguments.compile_cache)
@@ -131,7 +135,7 @@ def command_run(arguments: argparse.Namespace) -> int:
             return 2
     try:
         return _run(experiments, arguments, seeds, base)
-    except (OutputDirectoryError, MissingPackageError) as error:
+    except RUN_ERRORS as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
 
@@ -205,7 +209,7 @@ def command_study(arguments: argparse.Namespace) -> int:
         return 2
     try:
         groups = run_study(spec, part=part, progress=not arguments.quiet)
-    except (StudyError, OutputDirectoryError) as error:
+    except (StudyError, *RUN_ERRORS) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     runs = sum(len(group.seeds) for group in groups)

@@ -54,6 +54,10 @@ def shard_seeds(tree: Tree, seeds: int) -> Tree:
     return eqx.combine(jax.device_put(arrays, NamedSharding(mesh, PartitionSpec("seed"))), static)
 
 
+class DeviceCountError(ValueError):
+    """``algorithm.devices`` names more devices than there are, or a count the batch does not split over."""
+
+
 def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
     """The mesh that splits each generation's ``batch_size`` offspring over ``devices`` devices.
 
@@ -63,9 +67,11 @@ def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
     available = jax.devices()
     count = len(available) if devices == "all" else int(devices)
     if count > len(available):
-        raise ValueError(f"algorithm.devices: {count} devices asked for, {len(available)} available")
+        raise DeviceCountError(f"algorithm.devices: {count} devices asked for, {len(available)} available")
     if batch_size % count:
-        raise ValueError(f"algorithm.devices: batch_size {batch_size} does not split over {count} devices")
+        raise DeviceCountError(
+            f"algorithm.devices: batch_size {batch_size} does not split over {count} devices"
+        )
     return Mesh(np.asarray(available[:count]), (POPULATION,)) if count > 1 else None
 
 

@@ -1,8 +1,10 @@
-"""How many seeds of an experiment fit in memory side by side."""
+"""Memory: how many seeds fit side by side, and whether a compiled chunk fits on its devices."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import jax
@@ -32,7 +34,74 @@ def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_sha
 def free_memory_bytes() -> int:
     """Free bytes on the first device: its allocator's limit on an accelerator, free RAM on a CPU."""
     device = jax.devices()[0]
-    stats = device.memory_stats() if device.platform != "cpu" else None
-    if stats and "bytes_limit" in stats:
-        return int(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
+    if device.platform != "cpu" and "bytes_limit" in (device.memory_stats() or {}):
+        return _device_free_bytes(device)
     return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+class ProgramTooLargeError(MemoryError):
+    """A compiled program needs more memory than its devices have free; raised before it runs."""
+
+
+@dataclass(frozen=True)
+class ProgramMemory:
+    """What XLA reserves on each device for one compiled program, from its own accounting.
+
+    The peak is the arguments, outputs and temporaries held at once, less the
+    outputs that reuse donated argument buffers (``aliased``).
+    """
+
+    arguments: int
+    outputs: int
+    temporaries: int
+    aliased: int
+
+    @classmethod
+    def of(cls, compiled: jax.stages.Compiled) -> ProgramMemory:
+        """The memory of ``compiled`` per device (a sharded program's is its share's)."""
+        stats = compiled.memory_analysis()
+        return cls(
+            arguments=stats.argument_size_in_bytes,
+            outputs=stats.output_size_in_bytes,
+            temporaries=stats.temp_size_in_bytes,
+            aliased=stats.alias_size_in_bytes,
+        )
+
+    @property
+    def peak(self) -> int:
+        """Peak bytes per device."""
+        return self.arguments + self.outputs + self.temporaries - self.aliased
+
+
+def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) -> str:
+    """A line giving ``memory``'s peak per device against the free memory of ``devices``.
+
+    Raises `ProgramTooLargeError`, saying what to shrink, where it cannot fit:
+    an accelerator's peak against its own free memory; CPU devices share the
+    host's RAM, so their peaks add up against it.
+    """
+    count = len(devices)
+    if devices[0].platform == "cpu":
+        needed, free, where = memory.peak * count, free_memory_bytes(), "host RAM"
+    else:
+        needed, free, where = memory.peak, min(_device_free_bytes(device) for device in devices), "device"
+    line = (
+        f"memory: {_gib(memory.peak)} per device on {count} {devices[0].platform} device(s) for {what} "
+        f"(state {_gib(memory.arguments)}, temporaries {_gib(memory.temporaries)}); "
+        f"{_gib(free)} free per {where}"
+    )
+    if needed > free:
+        raise ProgramTooLargeError(
+            f"{line}: it does not fit; lower batch_size, the task's episode_length, the descriptor's "
+            "size or an emitter's replay_size, or spread the batch over more devices (algorithm.devices)"
+        )
+    return line
+
+
+def _device_free_bytes(device: jax.Device) -> int:
+    stats = device.memory_stats() or {}
+    return int(stats.get("bytes_limit", 0) - stats.get("bytes_in_use", 0))
+
+
+def _gib(count: int) -> str:
+    return f"{count / 2**30:.2f} GiB"

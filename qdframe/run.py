@@ -12,7 +12,6 @@ directory and a finished run's files), `qdframe.memory` (how many seeds fit) and
 
 from __future__ import annotations
 
-import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +28,7 @@ from tqdm.auto import tqdm
 from .checkpoint import resume_runs, save_checkpoint
 from .devices import devices_for, replicate, shard_seeds
 from .map_elites import MAPElites, QDState, run_compiled
-from .memory import seeds_that_fit
+from .memory import ProgramMemory, check_fits, seeds_that_fit
 from .metrics_log import RunLog, metric_columns
 from .outputs import claim_output, write_results
 
@@ -159,6 +158,33 @@ def _index(tree: object, i: int) -> object:
     return jax.tree.map(lambda leaf: leaf[i], tree)
 
 
+class CompiledChunks:
+    """A chunk program (`run_compiled` or `run_mapped`) compiled ahead of time, once per chunk length.
+
+    Compiling before running lets a run say, and check, the memory a chunk needs
+    on each device (`check_fits`) before its first generation; the same
+    executable then runs every chunk of that length.
+    """
+
+    def __init__(self, program, **options: int):
+        self.program, self.options = program, options
+        self.compiled: dict[int, object] = {}
+
+    def _executable(self, algorithm: PyTree, state: PyTree, generations: int):
+        if generations not in self.compiled:
+            lowered = self.program.lower(algorithm, state, generations, **self.options)
+            self.compiled[generations] = lowered.compile()
+        return self.compiled[generations]
+
+    def memory(self, algorithm: PyTree, state: PyTree, generations: int) -> ProgramMemory:
+        """Per-device memory of the ``generations``-long chunk from ``state``."""
+        return ProgramMemory.of(self._executable(algorithm, state, generations).compiled)
+
+    def __call__(self, algorithm: PyTree, state: PyTree, generations: int) -> tuple[PyTree, dict]:
+        """``generations`` generations from ``state`` (donated): the new state and its metrics."""
+        return self._executable(algorithm, state, generations)(algorithm, state, generations, **self.options)
+
+
 def run_together(
     experiments: list[Experiment],
     *,
@@ -196,11 +222,17 @@ def run_together(
     if len(assemblies) == 1:
         algorithm = assemblies[0].algorithm
         state = replicate(states[0], algorithm.mesh)  # a checkpoint's arrays come back on the host
-        advance = run_compiled
+        chunks = CompiledChunks(run_compiled)
     else:
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
         state = shard_seeds(stack_trees(states), len(assemblies))
-        advance = functools.partial(run_mapped, devices=devices_for(len(assemblies)))
+        chunks = CompiledChunks(run_mapped, devices=devices_for(len(assemblies)))
+    if done < first.generations:
+        size = min(first.log_every, first.generations - done)
+        devices = sorted(jax.tree.leaves(state)[0].devices(), key=lambda device: device.id)
+        line = check_fits(chunks.memory(algorithm, state, size), devices, f"a {size}-generation chunk")
+        if progress:
+            tqdm.write(line)
     for log, rows in zip(logs, history, strict=True):
         log.start(columns, rows)
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
@@ -214,7 +246,7 @@ def run_together(
     )
     while done < first.generations:
         chunk = min(first.log_every, first.generations - done)
-        state, metrics = advance(algorithm, state, chunk)
+        state, metrics = chunks(algorithm, state, chunk)
         metrics = {
             name: np.asarray(value).reshape(len(experiments), chunk) for name, value in metrics.items()
         }
