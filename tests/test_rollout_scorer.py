@@ -72,3 +72,16 @@ def test_positions_are_recorded_after_each_step():
     scorer = RolloutScorer(env=env, start_key=jax.random.key(0))
     _, rollout = scorer(population(2, key=jax.random.key(1)), key=jax.random.key(2))
     np.testing.assert_array_equal(rollout.extras["position"], rollout.next_observations())
+
+
+def test_states_are_those_of_the_policys_first_rollout_alone():
+    env = PointMaze(episode_length=40)
+    one = population(1, key=jax.random.key(4))
+    for scorer in (
+        RolloutScorer(env=env, start_key=jax.random.key(0)),
+        RolloutScorer(env=env, start_key=jax.random.key(0), random_starts=True, repeats=3),
+    ):
+        _, rollout = scorer(one, key=jax.random.key(6))
+        states, valid = scorer.states(jax.tree.map(lambda leaf: leaf[0], one), key=jax.random.key(6))
+        np.testing.assert_array_equal(states.info["position"], rollout.extras["position"][0])
+        np.testing.assert_array_equal(valid, rollout.mask[0])

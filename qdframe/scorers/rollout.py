@@ -9,6 +9,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State
+from jaxtyping import Array, Bool, PyTree
 from pydantic import PositiveInt
 
 from ..config import ScorerConfig
@@ -38,11 +39,7 @@ class RolloutScorer(eqx.Module):
         """Fitness per policy (mean over repeats) and the full `Rollout`."""
         policies = jax.tree.map(lambda leaf: jnp.repeat(leaf, self.repeats, axis=0), genotypes)
         n = jax.tree.leaves(policies)[0].shape[0]
-        if self.random_starts:
-            starts = jax.vmap(self.env.reset)(jax.random.split(key, n))
-        else:
-            single = self.env.reset(self.start_key)
-            starts = jax.tree.map(lambda leaf: jnp.broadcast_to(leaf, (n, *jnp.shape(leaf))), single)
+        starts = self._starts(n, key)
         # ``chunk`` rollouts at a time: their weights, read at every step, stay in cache.
         obs, actions, rewards, dones, mask, info, final = jax.lax.map(
             lambda inputs: self._episode(*inputs), (policies, starts), batch_size=min(self.chunk, n)
@@ -59,21 +56,54 @@ class RolloutScorer(eqx.Module):
         )
         return rollout.per_policy(self.env.fitness(rollout)), rollout
 
+    def states(self, genotype: Callable, *, key: Key) -> tuple[State, Bool[Array, " time"]]:
+        """The env's state after each step of one policy's episode, and which steps are valid.
+
+        The episode is the first that ``__call__`` rolls out for this policy alone
+        with the same ``key``; its states (a Brax task's ``pipeline_state``
+        included, stacked over time) are what a viewer of the episode draws.
+        """
+
+        def record(state: State, action: jax.Array, after: State, done: jax.Array, alive: jax.Array) -> tuple:
+            return after, alive
+
+        start = jax.tree.map(lambda leaf: leaf[0], self._starts(self.repeats, key))
+        return self._steps(genotype, start, record)[1]
+
+    def _starts(self, n: int, key: Key) -> State:
+        """The start states of ``n`` rollouts: the fixed one ``n`` times, or one drawn from ``key`` each."""
+        if self.random_starts:
+            return jax.vmap(self.env.reset)(jax.random.split(key, n))
+        single = self.env.reset(self.start_key)
+        return jax.tree.map(lambda leaf: jnp.broadcast_to(leaf, (n, *jnp.shape(leaf))), single)
+
     def _episode(self, policy: Callable, start: State) -> tuple:
         """One policy's episode from ``start``: per-step records and the final observation."""
         extras = self.env.rollout_extras
+
+        def record(state: State, action: jax.Array, after: State, done: jax.Array, alive: jax.Array) -> tuple:
+            info = {name: after.info[name] for name in extras}
+            return (state.obs, action, after.reward, done, alive, info)
+
+        final, records = self._steps(policy, start, record)
+        return (*records, final.obs)
+
+    def _steps(self, policy: Callable, start: State, record: Callable) -> tuple[State, PyTree]:
+        """The episode's final state and ``record(state, action, after, done, alive)`` of every step.
+
+        ``alive`` is True while the episode still runs at that step (the step
+        on which ``done`` fires included).
+        """
 
         def one_step(carry: tuple[State, jax.Array], _):
             state, alive = carry
             action = policy(state.obs)
             after = self.env.step(state, action)
             done = after.done > 0
-            info = {name: after.info[name] for name in extras}
-            record = (state.obs, action, after.reward, done, alive, info)
-            return (after, alive & ~done), record
+            return (after, alive & ~done), record(state, action, after, done, alive)
 
         (final, _), records = jax.lax.scan(one_step, (start, jnp.array(True)), length=self.env.episode_length)
-        return (*records, final.obs)
+        return final, records
 
 
 class RolloutScorerConfig(ScorerConfig):
