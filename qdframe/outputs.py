@@ -10,17 +10,20 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from brax.envs.base import State
+from jaxtyping import Array, Bool, Float
 
 from .archive_io import save_archive
 from .checkpoint import checkpoints
 from .plots import plot_archive, plot_arena, plot_progress
 from .spaces import Box
-from .types import Genotypes, Key, Rollout
+from .types import Fitness, Genotypes, Key, Rollout
 
 if TYPE_CHECKING:
     from .experiment import Experiment
     from .map_elites import MAPElites, QDState
     from .protocols import Archive, Env, Scorer
+    from .scorers.rollout import RolloutScorer
 
 RUN_FILES = (
     "config.json",
@@ -32,6 +35,10 @@ RUN_FILES = (
     "archive.png",
 )
 """What a run writes into its output directory (besides ``checkpoints/``); ``overwrite`` removes them."""
+
+
+REPLAY_SEED = 0
+"""The seed of the key every replay of elites scores with (`replay`, `replay_states`)."""
 
 
 class OutputDirectoryError(ValueError):
@@ -79,10 +86,14 @@ def write_results(
             np.asarray(space.upper),
             out / "archive.png",
         )
-    scorer = algorithm.scorer
-    if env.layout is not None and "position" in env.rollout_extras:
-        paths, best = elite_paths(scorer, state.archive, batch_size)
+    if has_arena(env):
+        paths, best = elite_paths(algorithm.scorer, state.archive, batch_size)
         plot_arena(env.layout, paths, best, out / "arena.png")
+
+
+def has_arena(env: Env) -> bool:
+    """Whether ``env`` has a floor plan and records the ``position`` to draw paths on it with."""
+    return env.layout is not None and "position" in env.rollout_extras
 
 
 def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list[np.ndarray], int]:
@@ -98,13 +109,49 @@ def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list
         chunk = index[begin : begin + batch_size]
         padded = jnp.asarray(np.pad(chunk, (0, batch_size - chunk.size), mode="edge"))
         genotypes = jax.tree.map(lambda leaf, rows=padded: leaf[rows], archive.genotypes)
-        rollout = _replay(scorer, genotypes, jax.random.key(0))
+        rollout = replay(scorer, genotypes)[1]
         positions = np.asarray(rollout.extras["position"])[:: rollout.repeats]
         mask = np.asarray(rollout.mask)[:: rollout.repeats]
         paths.extend(positions[i][mask[i]] for i in range(chunk.size))
     return paths, int(np.argmax(fitness))
 
 
+def run_scorer(experiment: Experiment, env: Env) -> Scorer:
+    """The scorer of ``experiment``'s run: its start state drawn from the key `Experiment.build` gives it.
+
+    A replay with it starts where the run's scoring started, so a fixed-start
+    scorer gives an elite back the fitness the archive holds.
+    """
+    return experiment.scorer.build(env, key=jax.random.split(jax.random.key(experiment.seed), 5)[0])
+
+
+def replay(scorer: Scorer, genotypes: Genotypes) -> tuple[Fitness, Rollout]:
+    """Score ``genotypes`` again, every replay with the same key (the key random starts are drawn with)."""
+    return _replay(scorer, genotypes, jax.random.key(REPLAY_SEED))
+
+
+def replay_states(scorer: RolloutScorer, genotype: Genotypes) -> State:
+    """The env's state after each valid step of the episode `replay` rolls out first for ``genotype`` alone.
+
+    ``genotype`` is one policy (no batch axis); the states are NumPy arrays
+    stacked over the valid steps, for a viewer of the episode.
+    """
+    states, valid = _replay_states(scorer, genotype, jax.random.key(REPLAY_SEED))
+    return jax.tree.map(lambda leaf: np.asarray(leaf)[np.asarray(valid)], states)
+
+
+def episode_path(rollout: Rollout) -> Float[np.ndarray, "steps 2"]:
+    """The ``(x, y)`` positions after each valid step of ``rollout``'s first episode."""
+    return np.asarray(rollout.extras["position"][0])[np.asarray(rollout.mask[0])]
+
+
 @eqx.filter_jit
-def _replay(scorer: Scorer, genotypes: Genotypes, key: Key) -> Rollout:
-    return scorer(genotypes, key=key)[1]
+def _replay(scorer: Scorer, genotypes: Genotypes, key: Key) -> tuple[Fitness, Rollout]:
+    return scorer(genotypes, key=key)
+
+
+@eqx.filter_jit
+def _replay_states(
+    scorer: RolloutScorer, genotype: Genotypes, key: Key
+) -> tuple[State, Bool[Array, " time"]]:
+    return scorer.states(genotype, key=key)

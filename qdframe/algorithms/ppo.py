@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from ..experiment import Experiment
     from ..protocols import Env, Scorer
     from ..run import RunResult
+    from ..types import Fitness, Rollout
 
 COLUMNS_ADDED = ("fitness", "transitions")
 """PPO's columns after the QD ones: this evaluation's fitness and the transitions trained on so far."""
@@ -160,14 +161,13 @@ class PPOConfig(AlgorithmConfig):
         from brax.training.agents.ppo import networks, train
 
         from ..metrics_log import METRIC_COLUMNS, MetricsWriter
-        from ..outputs import claim_output
+        from ..outputs import claim_output, run_scorer
         from ..run import RunResult
 
         claim_output(experiment, resume=False, overwrite=overwrite)
         start = time.perf_counter()
         budget = plan_budget(experiment.generations, experiment.batch_size, env.episode_length, self.per_step)
-        # The scorer's start state from the same key as a QD run of this seed (`Experiment.build`).
-        scorer = experiment.scorer.build(env, key=jax.random.split(jax.random.key(experiment.seed), 5)[0])
+        scorer = run_scorer(experiment, env)  # the start state of a QD run of this seed
         columns = METRIC_COLUMNS + COLUMNS_ADDED
         writer = MetricsWriter(experiment, {}, columns)
         rows: dict[str, list] = {column: [] for column in columns}
@@ -234,10 +234,11 @@ class PPOConfig(AlgorithmConfig):
         )
 
 
-@eqx.filter_jit
-def _score(scorer: Scorer, policy: BraxPolicy) -> tuple:
-    """``scorer`` on the one policy: its fitness (shape ``(1,)``) and `Rollout`."""
-    return scorer(jax.tree.map(lambda leaf: leaf[None], policy), key=jax.random.key(0))
+def _score(scorer: Scorer, policy: BraxPolicy) -> tuple[Fitness, Rollout]:
+    """``scorer`` on the one policy: its fitness (shape ``(1,)``) and `Rollout`, as every replay scores."""
+    from ..outputs import replay
+
+    return replay(scorer, jax.tree.map(lambda leaf: leaf[None], policy))
 
 
 def _write_results(
@@ -245,11 +246,11 @@ def _write_results(
 ) -> None:
     """``policy.npz`` (final parameters), ``progress.png``, and ``arena.png`` with the best policy's path."""
     from ..archive_io import save_tree
+    from ..outputs import episode_path, has_arena
     from ..plots import plot_arena, plot_progress
 
     save_tree(out / "policy.npz", params)
     plot_progress(history, env.solved_threshold, out / "progress.png")
-    if env.layout is not None and "position" in env.rollout_extras:
-        rollout = _score(scorer, best)[1]
-        path = np.asarray(rollout.extras["position"][0])[np.asarray(rollout.mask[0])]
+    if has_arena(env):
+        path = episode_path(_score(scorer, best)[1])
         plot_arena(env.layout, [path], 0, out / "arena.png", title="PPO", best_label="best PPO policy")
