@@ -1,6 +1,7 @@
 """qdframe: typed, modular Quality-Diversity for reinforcement learning in JAX."""
 
 from .experiment import Experiment
+from .finished_run import FinishedRun, load_run
 from .map_elites import MAPElites, QDState
 from .protocols import Archive, Descriptor, Emitter, Env, Scorer
 from .run import RunResult
@@ -13,11 +14,13 @@ __all__ = [
     "Env",
     "Evaluation",
     "Experiment",
+    "FinishedRun",
     "Layout",
     "MAPElites",
     "QDState",
     "Rollout",
     "RunResult",
     "Scorer",
+    "load_run",
 ]
 __version__ = "0.1.0"

@@ -17,8 +17,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from brax import contact as brax_contact
+from brax.base import State as BraxState
 from brax.envs.base import Env as BraxEnv
 from brax.envs.base import PipelineEnv, State
+from brax.io import html
 from jaxtyping import Array, Float
 
 from ..types import Bounds, Key, Rollout
@@ -119,3 +121,20 @@ class AbstractBraxTask(eqx.Module, BraxEnv):
     def fitness(self, rollout: Rollout) -> Float[Array, " batch"]:
         """Sum of the rewards of the valid steps (the paper's fitness but on Ant-Maze)."""
         return rollout.returns
+
+    def viewer(self, states: BraxState) -> str:
+        """Brax's HTML viewer (``brax.io.html``) of pipeline ``states`` stacked over time, one frame each.
+
+        The system's time step is set to the env's (physics steps per env step
+        included), so the viewer plays the episode at its real pace; the page
+        is the viewer alone, filling the browser's window.
+        """
+        system = self.inner.sys.tree_replace({"opt.timestep": self.inner.dt})
+        frames = jax.tree.map(np.asarray, states)
+        count = jax.tree.leaves(frames)[0].shape[0]
+        return html.render(
+            system,
+            [jax.tree.map(lambda leaf, t=t: leaf[t], frames) for t in range(count)],
+            height="100vh",
+            colab=False,
+        )

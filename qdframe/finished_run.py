@@ -1,0 +1,201 @@
+"""A finished run opened again: its experiment, archive and metrics, and its elites replayed.
+
+`load_run` reads what a run wrote (``config.json``, ``metrics.csv``,
+``archive.npz``) into a `FinishedRun`. The archive's structure comes from the
+experiment itself (its build traced, nothing computed), so no template has to
+be rebuilt by hand. `FinishedRun.replay` rolls an elite out again with the run's
+own scorer, and `write_elite` draws the replayed episode: the arena with its
+path where the task has a floor plan, Brax's HTML viewer where it is a physics task.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import jax
+import numpy as np
+from brax.envs.base import State
+from pydantic import ValidationError
+
+from . import outputs
+from .archive_io import load_archive
+from .envs._brax_task import AbstractBraxTask
+from .experiment import Experiment
+from .plots import plot_arena
+from .protocols import Archive, Env, Scorer
+from .registry import components
+from .scorers.rollout import RolloutScorer
+from .types import Genotypes, Rollout
+
+EliteChoice = int | Literal["best"]
+"""An archive cell, or ``"best"``: the elite of highest fitness."""
+
+
+class FinishedRunError(ValueError):
+    """A directory that holds no finished run (a file missing or unreadable), or an elite it does not hold."""
+
+
+@dataclass(frozen=True)
+class ReplayedElite:
+    """An elite rolled out again: its cell, the fitness its archive holds, the replay's fitness and `Rollout`.
+
+    The two fitnesses agree for a fixed-start scorer (the default); with
+    ``random_starts`` the replay draws other starts than the run did.
+    """
+
+    index: int
+    stored_fitness: float
+    fitness: float
+    rollout: Rollout
+
+
+@dataclass(frozen=True)
+class FinishedRun:
+    """What a finished run left in ``directory``, loaded: validated experiment, archive, metrics.
+
+    ``env`` and ``scorer`` are built from the experiment as the run built them,
+    to replay elites with. ``metrics`` holds the columns of ``metrics.csv`` (empty
+    cells NaN). ``archive`` is ``None`` for an algorithm that keeps no archive
+    (PPO): such a run's trained parameters are in ``policy.npz`` and its best
+    policy's path in ``arena.png``, but it has no elites to replay.
+    """
+
+    directory: Path
+    experiment: Experiment
+    env: Env
+    scorer: Scorer
+    archive: Archive | None
+    metrics: dict[str, np.ndarray]
+
+    def elite(self, choice: EliteChoice = "best") -> int:
+        """The archive cell of ``choice``; a `FinishedRunError` for a cell out of range or empty."""
+        filled = np.asarray(self._archive().filled)
+        if not filled.any():
+            raise FinishedRunError(f"{self.directory}: the archive holds no elite")
+        if choice == "best":
+            return int(np.argmax(np.where(filled, np.asarray(self._archive().fitness), -np.inf)))
+        if not 0 <= choice < filled.size:
+            raise FinishedRunError(
+                f"elite {choice} is out of range: the archive's cells are 0 to {filled.size - 1}"
+            )
+        if not filled[choice]:
+            held = np.flatnonzero(filled)
+            shown = ", ".join(map(str, held[:5])) + (", ..." if held.size > 5 else "")
+            raise FinishedRunError(
+                f"cell {choice} is empty: {held.size} of the {filled.size} cells hold an elite ({shown})"
+            )
+        return choice
+
+    def replay(self, choice: EliteChoice = "best") -> ReplayedElite:
+        """Roll the elite of ``choice`` out again with the run's scorer (`qdframe.outputs.replay`)."""
+        index = self.elite(choice)
+        archive = self._archive()
+        fitness, rollout = outputs.replay(self.scorer, _rows(archive.genotypes, index, index + 1))
+        return ReplayedElite(index, float(archive.fitness[index]), float(fitness[0]), rollout)
+
+    def states(self, choice: EliteChoice = "best") -> State:
+        """The env's state after each valid step of the replayed episode of ``choice`` (for a viewer)."""
+        index = self.elite(choice)
+        if not isinstance(self.scorer, RolloutScorer):
+            raise FinishedRunError(f"the {self.experiment.scorer.name} scorer does not replay env states")
+        return outputs.replay_states(self.scorer, _rows(self._archive().genotypes, index))
+
+    def _archive(self) -> Archive:
+        if self.archive is None:
+            name = self.experiment.algorithm.name
+            raise FinishedRunError(f"{self.directory} is a {name} run, which keeps no archive of elites")
+        return self.archive
+
+
+def _rows(genotypes: Genotypes, start: int, stop: int | None = None) -> Genotypes:
+    """Row ``start`` of every leaf, or rows ``start:stop`` (keeping the batch axis)."""
+    return jax.tree.map(lambda leaf: leaf[start] if stop is None else leaf[start:stop], genotypes)
+
+
+def load_run(directory: str | Path) -> FinishedRun:
+    """The run in ``directory``; a `FinishedRunError` names the file that is missing or bad.
+
+    A MAP-Elites run is finished once it has written ``archive.npz`` (after its
+    last generation); ``metrics.csv`` is read as the report reads it.
+    """
+    from .report import ReportError, read_metrics
+
+    directory = Path(directory)
+    experiment = _experiment(directory / "config.json")
+    try:
+        metrics = read_metrics(_existing(directory / "metrics.csv"))
+    except ReportError as error:
+        raise FinishedRunError(str(error)) from None
+    env = experiment.env.build()
+    archive = None
+    if experiment.algorithm.name == "map-elites":
+        path = _existing(
+            directory / "archive.npz", "the run did not finish: it writes it after its last generation"
+        )
+        like = jax.eval_shape(lambda: experiment.build(env).state.archive)
+        try:
+            archive = load_archive(path, like)
+        except (
+            OSError,
+            EOFError,
+            KeyError,
+            ValueError,
+            zipfile.BadZipFile,
+        ) as error:  # ValueError: ArchiveFileError
+            raise FinishedRunError(f"{path} does not hold this run's archive: {error}") from None
+    return FinishedRun(directory, experiment, env, outputs.run_scorer(experiment, env), archive, metrics)
+
+
+def _existing(path: Path, why: str = "") -> Path:
+    if not path.is_file():
+        raise FinishedRunError(
+            f"{path.parent} is not a finished run: it has no {path.name}{f' ({why})' if why else ''}"
+        )
+    return path
+
+
+def _experiment(path: Path) -> Experiment:
+    """The validated experiment of ``config.json``, less the fields its algorithm ignores.
+
+    A run writes every field, those its algorithm ignores (PPO's archive ...)
+    at their defaults; the experiment refuses them when set, so they are dropped.
+    """
+    try:
+        raw = json.loads(_existing(path).read_text())
+    except json.JSONDecodeError as error:
+        raise FinishedRunError(f"{path} is not JSON: {error}") from None
+    if not isinstance(raw, dict):
+        raise FinishedRunError(f"{path} holds no mapping of experiment fields")
+    algorithm = raw.get("algorithm")
+    config = components("algorithms").get(algorithm.get("name") if isinstance(algorithm, dict) else None)
+    ignored = config.unused if config is not None else ()
+    try:
+        return Experiment.model_validate({name: value for name, value in raw.items() if name not in ignored})
+    except ValidationError as error:
+        raise FinishedRunError(f"{path} is not a valid experiment: {error}") from None
+
+
+def write_elite(run: FinishedRun, elite: ReplayedElite, out: Path) -> list[Path]:
+    """Draw ``elite``'s replayed episode into ``out``; the files written (none for a task with neither).
+
+    ``elite-<index>.png``: the arena with its path (Point-Maze, the ant tasks).
+    ``elite-<index>.html``: Brax's viewer of the episode (the physics tasks); it
+    loads its scripts from the web when opened.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    if outputs.has_arena(run.env):
+        picture = out / f"elite-{elite.index}.png"
+        title = f"elite {elite.index}: fitness {elite.fitness:.4g}"
+        path = outputs.episode_path(elite.rollout)
+        plot_arena(run.env.layout, [path], 0, picture, title=title, best_label=f"elite {elite.index}")
+        written.append(picture)
+    if isinstance(run.env, AbstractBraxTask):
+        viewer = out / f"elite-{elite.index}.html"
+        viewer.write_text(run.env.viewer(run.states(elite.index).pipeline_state))
+        written.append(viewer)
+    return written
