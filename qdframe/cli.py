@@ -1,4 +1,4 @@
-"""The ``qdframe`` command: ``run`` a config or preset, ``study`` a grid, ``report`` on runs, ``list``."""
+"""The ``qdframe`` command: ``run`` a config or preset, ``study``, ``report``, ``show`` an elite, ``list``."""
 
 from __future__ import annotations
 
@@ -243,6 +243,44 @@ def command_report(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def elite_choice(text: str) -> int | str:
+    """``--elite``: ``best`` or an archive cell's index."""
+    if text == "best":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expects best or a cell index, got {text!r}") from None
+
+
+def command_show(arguments: argparse.Namespace) -> int:
+    """``qdframe show``: replay an elite of a finished run, print its fitness and draw its episode.
+
+    See `qdframe.finished_run`. Exits with 2, saying why, where the directory
+    holds no finished run or the archive no such elite.
+    """
+    from .finished_run import FinishedRunError, load_run, write_elite
+
+    if arguments.compile_cache is not None:
+        use_compile_cache(arguments.compile_cache)
+    try:
+        run = load_run(arguments.directory)
+        elite = run.replay(arguments.elite)
+        written = write_elite(run, elite, run.directory if arguments.out is None else Path(arguments.out))
+    except FinishedRunError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    best = " (best)" if arguments.elite == "best" else ""
+    print(
+        f"elite {elite.index}{best}: stored fitness {elite.stored_fitness:.6g}, replayed {elite.fitness:.6g}"
+    )
+    for path in written:
+        print(f"wrote {path}")
+    if not written:
+        print(f"nothing to draw: {run.experiment.env.name} has no floor plan and is no Brax task")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``qdframe`` command."""
     root = argparse.ArgumentParser(prog="qdframe", description=__doc__)
@@ -291,6 +329,20 @@ def parser() -> argparse.ArgumentParser:
         "--paper", action="store_true", help="show the paper's tables 1-3 and the difference beside ours"
     )
     report.set_defaults(handler=command_report)
+    show = sub.add_parser("show", help="replay an elite of a finished run and draw its episode")
+    show.add_argument("directory", metavar="DIR", help="the run's output directory")
+    show.add_argument(
+        "--elite",
+        type=elite_choice,
+        default="best",
+        metavar="best|INDEX",
+        help="the elite of highest fitness (default) or the archive cell INDEX",
+    )
+    show.add_argument(
+        "--out", default=None, metavar="DIR", help="where elite-<index>.png/.html go (default: the run's DIR)"
+    )
+    _compile_cache_options(show)
+    show.set_defaults(handler=command_show)
     return root
 
 
