@@ -24,6 +24,7 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Inspecting a run: inspecting.md
   - Concepts: concepts.md
   - Tasks: tasks.md
   - Configuration: configuration.md
@@ -48,6 +49,7 @@ nav:
       - CVT utilities: api/cvt.md
       - Replay buffer: api/replay.md
       - Archive files: api/archive-io.md
+      - Finished runs: api/finished-run.md
       - Plots: api/plots.md
       - CLI & run: api/cli.md
       - Multi-seed summaries: api/summary.md
