@@ -32,7 +32,7 @@ from .devices import population_mesh, replicate
 from .map_elites import MAPElites, QDState, policy_keys
 from .protocols import Archive, Descriptor, Env, Scorer
 from .registry import components, lookup
-from .types import Genotypes
+from .types import Genotypes, Key
 
 if TYPE_CHECKING:
     from .run import RunResult
@@ -157,6 +157,11 @@ class Experiment(BaseModel):
         """Load and validate a YAML or JSON file."""
         return cls.model_validate(yaml.safe_load(Path(path).read_text()))
 
+    def keys(self) -> dict[str, Key]:
+        """The keys a run draws from its seed: the scorer's start, descriptor, archive, population, loop."""
+        uses = ("start", "descriptor", "archive", "population", "run")
+        return dict(zip(uses, jax.random.split(jax.random.key(self.seed), len(uses)), strict=True))
+
     def build(self, env: Env | None = None) -> Assembly:
         """Build every component and the initial state (the first population scored).
 
@@ -169,13 +174,7 @@ class Experiment(BaseModel):
             raise ValueError(
                 f"build assembles MAP-Elites; a {self.algorithm.name} experiment runs with run()"
             )
-        keys = dict(
-            zip(
-                ("start", "descriptor", "archive", "population", "run"),
-                jax.random.split(jax.random.key(self.seed), 5),
-                strict=True,
-            )
-        )
+        keys = self.keys()
         env = self.env.build() if env is None else env
         make_policy = self.policy.build(env)
         descriptor = _build("descriptor", lambda: self.descriptor.build(env, key=keys["descriptor"]))
