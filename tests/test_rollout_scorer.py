@@ -84,7 +84,8 @@ def test_states_are_those_of_the_policys_first_rollout_alone():
         RolloutScorer(env=env, start_key=jax.random.key(0)),
         RolloutScorer(env=env, start_key=jax.random.key(0), random_starts=True, repeats=3),
     ):
-        _, rollout = scorer(one, key=jax.random.key(6))
-        states, valid = scorer.states(jax.tree.map(lambda leaf: leaf[0], one), key=jax.random.key(6))
+        keys = jax.random.split(jax.random.key(6), 1)
+        _, rollout = scorer(one, keys=keys)
+        states, valid = scorer.states(jax.tree.map(lambda leaf: leaf[0], one), key=keys[0])
         np.testing.assert_array_equal(states.info["position"], rollout.extras["position"][0])
         np.testing.assert_array_equal(valid, rollout.mask[0])

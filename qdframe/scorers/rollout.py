@@ -59,8 +59,8 @@ class RolloutScorer(eqx.Module):
     def states(self, genotype: Callable, *, key: Key) -> tuple[State, Bool[Array, " time"]]:
         """The env's state after each step of one policy's episode, and which steps are valid.
 
-        The episode is the first that ``__call__`` rolls out for this policy alone
-        with the same ``key``; its states (a Brax task's ``pipeline_state``
+        The episode is the first that ``__call__`` rolls out for this policy
+        with ``key`` as its key; its states (a Brax task's ``pipeline_state``
         included, stacked over time) are what a viewer of the episode draws.
         """
 
