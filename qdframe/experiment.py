@@ -116,7 +116,12 @@ class Experiment(BaseModel):
     @model_validator(mode="after")
     def _only_fields_the_algorithm_uses(self) -> Experiment:
         ignored = type(self.algorithm).unused
-        unused = sorted(set(ignored) & self.model_fields_set)
+        # at its default, an ignored field is what a dumped config (config.json) holds: no conflict
+        unused = sorted(
+            name
+            for name in set(ignored) & self.model_fields_set
+            if getattr(self, name) != type(self).model_fields[name].get_default(call_default_factory=True)
+        )
         if unused:
             raise ValueError(
                 f"{', '.join(unused)}: not used by the {self.algorithm.name} algorithm; remove "

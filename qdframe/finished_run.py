@@ -27,7 +27,6 @@ from .envs._brax_task import AbstractBraxTask
 from .experiment import Experiment
 from .plots import plot_arena
 from .protocols import Archive, Env, Scorer
-from .registry import components
 from .scorers.rollout import RolloutScorer
 from .types import Genotypes, Rollout
 
@@ -159,22 +158,15 @@ def _existing(path: Path, why: str = "") -> Path:
 
 
 def _experiment(path: Path) -> Experiment:
-    """The validated experiment of ``config.json``, less the fields its algorithm ignores.
-
-    A run writes every field, those its algorithm ignores (PPO's archive ...)
-    at their defaults; the experiment refuses them when set, so they are dropped.
-    """
+    """The validated experiment of ``config.json``."""
     try:
         raw = json.loads(_existing(path).read_text())
     except json.JSONDecodeError as error:
         raise FinishedRunError(f"{path} is not JSON: {error}") from None
     if not isinstance(raw, dict):
         raise FinishedRunError(f"{path} holds no mapping of experiment fields")
-    algorithm = raw.get("algorithm")
-    config = components("algorithms").get(algorithm.get("name") if isinstance(algorithm, dict) else None)
-    ignored = config.unused if config is not None else ()
     try:
-        return Experiment.model_validate({name: value for name, value in raw.items() if name not in ignored})
+        return Experiment.model_validate(raw)
     except ValidationError as error:
         raise FinishedRunError(f"{path} is not a valid experiment: {error}") from None
 

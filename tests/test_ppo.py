@@ -82,8 +82,11 @@ def test_brax_ppo_needs_the_shim_on_this_jax_and_trains_with_it():
 def test_fields_ppo_does_not_use_are_refused_with_their_names():
     with pytest.raises(ValidationError, match="descriptor, emitter: not used by the ppo algorithm"):
         Experiment.model_validate(
-            load_raw("pointmaze-ppo") | {"descriptor": {"name": "random"}, "emitter": {"name": "iso-line"}}
+            load_raw("pointmaze-ppo") | {"descriptor": {"name": "random"}, "emitter": {"name": "pga-me"}}
         )
+    # at their defaults they are what a run's config.json holds, which reads back
+    experiment = Experiment.model_validate(load_raw("pointmaze-ppo"))
+    assert Experiment.model_validate_json(experiment.model_dump_json()) == experiment
     with pytest.raises(ValidationError, match=r"(?s)algorithm\.ppo.*multiple of num_envs \(100\)"):
         Experiment.model_validate({"algorithm": {"name": "ppo", "num_envs": 100}})
     with pytest.raises(ValueError, match="a ppo experiment runs with run"):
