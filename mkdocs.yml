@@ -33,6 +33,7 @@ nav:
       - reproducing.md
       - "Results: Point-Maze on a CPU": results/pointmaze-cpu/report.md
   - Reports: reports.md
+  - Scaling: scaling.md
   - Benchmarks: benchmarks.md
   - API reference:
       - api/index.md

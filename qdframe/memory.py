@@ -82,13 +82,13 @@ def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) 
     """
     count = len(devices)
     if devices[0].platform == "cpu":
-        needed, free, where = memory.peak * count, free_memory_bytes(), "host RAM"
+        needed, free, where = memory.peak * count, free_memory_bytes(), "in host RAM"
     else:
-        needed, free, where = memory.peak, min(_device_free_bytes(device) for device in devices), "device"
+        needed, free, where = memory.peak, min(_device_free_bytes(device) for device in devices), "per device"
     line = (
         f"memory: {_gib(memory.peak)} per device on {count} {devices[0].platform} device(s) for {what} "
         f"(state {_gib(memory.arguments)}, temporaries {_gib(memory.temporaries)}); "
-        f"{_gib(free)} free per {where}"
+        f"{_gib(free)} free {where}"
     )
     if needed > free:
         raise ProgramTooLargeError(
