@@ -4,8 +4,9 @@ The estimate is XLA's accounting of the compiled chunk (`qdframe.memory.ProgramM
 arguments + outputs + temporaries - donated). The measurement is the process's
 resident-memory high-water mark while the chunk runs (Linux's VmHWM, reset
 just before), less what was resident before, plus the chunk's arguments
-(resident already). On a CPU the allocator reuses freed memory, so the
-measurement can fall below the estimate; above it would mean the estimate misses something.
+(resident already), on the chunk's first run. On a CPU the allocator reuses
+memory freed by the compile, so the measurement can fall below the estimate;
+above it would mean the estimate misses something.
 
     python benchmarks/chunk_memory.py --set env.episode_length=100 --set batch_size=32
 """
@@ -44,8 +45,6 @@ def main() -> None:
     assembly = experiment.build()
     chunks = CompiledChunks(run_compiled)
     memory = chunks.memory(assembly.algorithm, assembly.state, args.generations)
-    jax.block_until_ready(chunks(assembly.algorithm, assembly.state, args.generations))  # warm-up
-    assembly = experiment.build()
     Path("/proc/self/clear_refs").write_text("5")  # the high-water mark starts again from here
     before = resident_bytes("VmRSS")
     jax.block_until_ready(chunks(assembly.algorithm, assembly.state, args.generations))

@@ -39,6 +39,12 @@ def free_memory_bytes() -> int:
     return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
+HEADROOM = 1.2
+"""How much more than XLA's estimate a chunk is allowed to need: on Ant-Maze with the occupancy
+descriptor the measured peak of a chunk's first run was 1.09 times the estimate
+(``benchmarks/chunk_memory.py``)."""
+
+
 class ProgramTooLargeError(MemoryError):
     """A compiled program needs more memory than its devices have free; raised before it runs."""
 
@@ -76,9 +82,9 @@ class ProgramMemory:
 def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) -> str:
     """A line giving ``memory``'s peak per device against the free memory of ``devices``.
 
-    Raises `ProgramTooLargeError`, saying what to shrink, where it cannot fit:
-    an accelerator's peak against its own free memory; CPU devices share the
-    host's RAM, so their peaks add up against it.
+    Raises `ProgramTooLargeError`, saying what to shrink, where it cannot fit
+    with `HEADROOM`: an accelerator's peak against its own free memory; CPU
+    devices share the host's RAM, so their peaks add up against it.
     """
     count = len(devices)
     if devices[0].platform == "cpu":
@@ -90,7 +96,7 @@ def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) 
         f"(state {_gib(memory.arguments)}, temporaries {_gib(memory.temporaries)}); "
         f"{_gib(free)} free {where}"
     )
-    if needed > free:
+    if HEADROOM * needed > free:
         raise ProgramTooLargeError(
             f"{line}: it does not fit; lower batch_size, the task's episode_length, the descriptor's "
             "size or an emitter's replay_size, or spread the batch over more devices (algorithm.devices)"
