@@ -24,6 +24,7 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Inspecting a run: inspecting.md
   - Concepts: concepts.md
   - Tasks: tasks.md
   - Configuration: configuration.md
@@ -32,6 +33,7 @@ nav:
       - reproducing.md
       - "Results: Point-Maze on a CPU": results/pointmaze-cpu/report.md
   - Reports: reports.md
+  - Scaling: scaling.md
   - Benchmarks: benchmarks.md
   - API reference:
       - api/index.md
@@ -43,11 +45,13 @@ nav:
       - Descriptors: api/descriptors.md
       - Archives: api/archives.md
       - Emitters: api/emitters.md
+      - Loggers: api/loggers.md
       - MAP-Elites loop: api/map-elites.md
       - Experiment, registry & config bases: api/experiment.md
       - CVT utilities: api/cvt.md
       - Replay buffer: api/replay.md
       - Archive files: api/archive-io.md
+      - Finished runs: api/finished-run.md
       - Plots: api/plots.md
       - CLI & run: api/cli.md
       - Multi-seed summaries: api/summary.md

@@ -6,6 +6,7 @@ import_mujoco_quietly()  # before anything imports Brax
 
 # ruff: noqa: E402
 from .experiment import Experiment
+from .finished_run import FinishedRun, load_run
 from .map_elites import MAPElites, QDState
 from .protocols import Archive, Descriptor, Emitter, Env, Scorer
 from .run import RunResult
@@ -18,11 +19,13 @@ __all__ = [
     "Env",
     "Evaluation",
     "Experiment",
+    "FinishedRun",
     "Layout",
     "MAPElites",
     "QDState",
     "Rollout",
     "RunResult",
     "Scorer",
+    "load_run",
 ]
 __version__ = "0.1.0"

@@ -55,6 +55,10 @@ def shard_seeds(tree: Tree, seeds: int) -> Tree:
     return eqx.combine(jax.device_put(arrays, NamedSharding(mesh, PartitionSpec("seed"))), static)
 
 
+class DeviceCountError(ValueError):
+    """``algorithm.devices`` names more devices than there are, or a count the batch does not split over."""
+
+
 def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
     """The mesh that splits each generation's ``batch_size`` offspring over ``devices`` devices.
 
@@ -70,9 +74,11 @@ def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
             f"{len(available)} devices (devices: all), got {count}"
         )
     if count > len(available):
-        raise ValueError(f"algorithm.devices: {count} devices asked for, {len(available)} available")
+        raise DeviceCountError(f"algorithm.devices: {count} devices asked for, {len(available)} available")
     if batch_size % count:
-        raise ValueError(f"algorithm.devices: batch_size {batch_size} does not split over {count} devices")
+        raise DeviceCountError(
+            f"algorithm.devices: batch_size {batch_size} does not split over {count} devices"
+        )
     return Mesh(np.asarray(available[:count]), (POPULATION,)) if count > 1 else None
 
 

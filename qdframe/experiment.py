@@ -32,17 +32,21 @@ from .devices import population_mesh, replicate
 from .map_elites import MAPElites, QDState, policy_keys
 from .protocols import Archive, Descriptor, Env, Scorer
 from .registry import components, lookup
-from .types import Genotypes
+from .types import Genotypes, Key
 
 if TYPE_CHECKING:
     from .run import RunResult
 
 
-def _choice(group: str, default: str) -> Any:
-    """A field accepting any registered component of ``group``, chosen by its ``name``."""
+def _component(group: str) -> Any:
+    """Any registered component of ``group``, chosen by its ``name``."""
     configs = tuple(components(group).values())
-    annotation = configs[0] if len(configs) == 1 else Annotated[Union[configs], Field(discriminator="name")]  # noqa: UP007
-    return Annotated[annotation, Field(default_factory=lambda: lookup(group, default)())]
+    return configs[0] if len(configs) == 1 else Annotated[Union[configs], Field(discriminator="name")]  # noqa: UP007
+
+
+def _choice(group: str, default: str) -> Any:
+    """A field accepting any registered component of ``group``, ``default`` if left out."""
+    return Annotated[_component(group), Field(default_factory=lambda: lookup(group, default)())]
 
 
 class Assembly(eqx.Module):
@@ -77,6 +81,7 @@ class Experiment(BaseModel):
     log_every: PositiveInt = 50
     checkpoint_every: PositiveInt | None = None
     checkpoint_keep: PositiveInt = 2
+    loggers: tuple[_component("loggers"), ...] = Field(default_factory=lambda: (lookup("loggers", "csv")(),))
 
     @field_validator("checkpoint_every")
     @classmethod
@@ -90,10 +95,33 @@ class Experiment(BaseModel):
             raise ValueError(f"must be a multiple of log_every ({log_every}), got {every}")
         return every
 
+    @field_validator("loggers")
+    @classmethod
+    def _each_logger_once_and_csv_with_an_output_dir(cls, loggers: tuple, info: Any) -> tuple:
+        """``metrics.csv`` is the record that resume, summaries, studies and reports read; each logger once.
+
+        ``info`` as for ``checkpoint_every``.
+        """
+        names = [logger.name for logger in loggers]
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            raise ValueError(f"{', '.join(twice)} given more than once; each logger runs at most once")
+        if info.data.get("output_dir") is not None and "csv" not in names:
+            raise ValueError(
+                "must include the csv logger when output_dir is set: metrics.csv is the run's record, "
+                "which resume, summaries, studies and reports read"
+            )
+        return loggers
+
     @model_validator(mode="after")
     def _only_fields_the_algorithm_uses(self) -> Experiment:
         ignored = type(self.algorithm).unused
-        unused = sorted(set(ignored) & self.model_fields_set)
+        # at its default, an ignored field is what a dumped config (config.json) holds: no conflict
+        unused = sorted(
+            name
+            for name in set(ignored) & self.model_fields_set
+            if getattr(self, name) != type(self).model_fields[name].get_default(call_default_factory=True)
+        )
         if unused:
             raise ValueError(
                 f"{', '.join(unused)}: not used by the {self.algorithm.name} algorithm; remove "
@@ -111,16 +139,18 @@ class Experiment(BaseModel):
         return self
 
     def differs_from(self, saved: dict[str, Any]) -> list[str]:
-        """The top-level fields in which ``saved``, a dumped experiment, differs from this one.
+        """The top-level fields in which ``saved``, a dumped experiment, computes another run.
 
         ``saved`` is read through this version's fields first, so that an option
         added since (at its default) does not make an older run another run; a
-        config this version cannot read is compared as it was written.
+        config this version cannot read is compared as it was written. The
+        `LOGGING_FIELDS` never count: a run resumed with other loggers is the same run.
         """
         with contextlib.suppress(ValidationError):
             saved = json.loads(Experiment.model_validate(saved).model_dump_json())
         wanted = json.loads(self.model_dump_json())
-        return sorted(key for key in saved.keys() | wanted.keys() if saved.get(key) != wanted.get(key))
+        fields = (saved.keys() | wanted.keys()) - set(LOGGING_FIELDS)
+        return sorted(key for key in fields if saved.get(key) != wanted.get(key))
 
     def for_seed(self, seed: int) -> Experiment:
         """This experiment with ``seed``, writing to ``output_dir/seed<k>`` (what ``run_seeds`` runs)."""
@@ -131,6 +161,11 @@ class Experiment(BaseModel):
     def from_file(cls, path: str | Path) -> Experiment:
         """Load and validate a YAML or JSON file."""
         return cls.model_validate(yaml.safe_load(Path(path).read_text()))
+
+    def keys(self) -> dict[str, Key]:
+        """The keys a run draws from its seed: the scorer's start, descriptor, archive, population, loop."""
+        uses = ("start", "descriptor", "archive", "population", "run")
+        return dict(zip(uses, jax.random.split(jax.random.key(self.seed), len(uses)), strict=True))
 
     def build(self, env: Env | None = None) -> Assembly:
         """Build every component and the initial state (the first population scored).
@@ -144,13 +179,7 @@ class Experiment(BaseModel):
             raise ValueError(
                 f"build assembles MAP-Elites; a {self.algorithm.name} experiment runs with run()"
             )
-        keys = dict(
-            zip(
-                ("start", "descriptor", "archive", "population", "run"),
-                jax.random.split(jax.random.key(self.seed), 5),
-                strict=True,
-            )
-        )
+        keys = self.keys()
         env = self.env.build() if env is None else env
         make_policy = self.policy.build(env)
         descriptor = _build("descriptor", lambda: self.descriptor.build(env, key=keys["descriptor"]))
@@ -199,6 +228,10 @@ class Experiment(BaseModel):
         return self.algorithm.run(
             self, seeds, parallel=parallel, progress=progress, resume=resume, overwrite=overwrite
         )
+
+
+LOGGING_FIELDS = ("loggers",)
+"""Experiment fields that say where a run is logged, not what it computes."""
 
 
 def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotypes) -> PyTree:

@@ -10,11 +10,13 @@ checked at test time by the jaxtyping import hook:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import NamedTuple, TypeAlias
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, Int, PRNGKeyArray, PyTree
 from jaxtyping import Key as KeyArray
 
@@ -140,3 +142,9 @@ class Evaluation(eqx.Module):
 
 
 Metrics: TypeAlias = dict[str, Float[Array, "*generations"]]
+
+MetricRows: TypeAlias = Mapping[str, np.ndarray | list]
+"""Metrics back on the host: one sequence per column, all of one length (a row per generation).
+
+``None`` in a list is a value the run does not have (PPO's archive columns); loggers leave it out.
+"""

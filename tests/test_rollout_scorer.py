@@ -75,3 +75,17 @@ def test_positions_are_recorded_after_each_step():
     pair = population(2, key=jax.random.key(1))
     _, rollout = scorer(pair, keys=policy_keys(jax.random.key(2), pair))
     np.testing.assert_array_equal(rollout.extras["position"], rollout.next_observations())
+
+
+def test_states_are_those_of_the_policys_first_rollout_alone():
+    env = PointMaze(episode_length=40)
+    one = population(1, key=jax.random.key(4))
+    for scorer in (
+        RolloutScorer(env=env, start_key=jax.random.key(0)),
+        RolloutScorer(env=env, start_key=jax.random.key(0), random_starts=True, repeats=3),
+    ):
+        keys = jax.random.split(jax.random.key(6), 1)
+        _, rollout = scorer(one, keys=keys)
+        states, valid = scorer.states(jax.tree.map(lambda leaf: leaf[0], one), key=keys[0])
+        np.testing.assert_array_equal(states.info["position"], rollout.extras["position"][0])
+        np.testing.assert_array_equal(valid, rollout.mask[0])
