@@ -32,8 +32,8 @@ def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_sha
 
 
 def free_memory_bytes() -> int:
-    """Free bytes on the first device: its allocator's limit on an accelerator, free RAM on a CPU."""
-    device = jax.devices()[0]
+    """Free bytes on this process's first device: its allocator's limit on an accelerator, else free RAM."""
+    device = jax.local_devices()[0]
     if device.platform != "cpu" and "bytes_limit" in (device.memory_stats() or {}):
         return _device_free_bytes(device)
     return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")

@@ -230,9 +230,10 @@ def run_together(
         chunks = CompiledChunks(run_mapped, devices=devices_for(len(assemblies)))
     if done < first.generations:
         size = min(first.log_every, first.generations - done)
-        devices = sorted(jax.tree.leaves(state)[0].devices(), key=lambda device: device.id)
+        mine = jax.tree.leaves(state)[0].sharding.addressable_devices  # those whose memory this process uses
+        devices = sorted(mine, key=lambda device: device.id)
         line = check_fits(chunks.memory(algorithm, state, size), devices, f"a {size}-generation chunk")
-        if progress:
+        if progress and is_writer():
             tqdm.write(line)
     for log, rows in zip(logs, history, strict=True):
         log.start(columns, rows)
