@@ -85,26 +85,37 @@ def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
 def replicate(tree: Tree, mesh: Mesh | None) -> Tree:
     """``tree`` with a copy of each array on every device of ``mesh`` (as it is without a mesh).
 
-    Each process puts its own copy on its own devices of the mesh, without
-    communication: over several processes, every one must pass the same values
-    (the same experiment, the same checkpoint), as the processes of one run do.
+    Each process puts its own copies on its own devices, as `place_like` does.
     """
     if mesh is None:
         return tree
     sharding = NamedSharding(mesh, PartitionSpec())
     arrays, static = eqx.partition(tree, eqx.is_array)
-    return eqx.combine(jax.tree.map(lambda leaf: _copies(leaf, sharding), arrays), static)
+    return eqx.combine(jax.tree.map(lambda leaf: _place(leaf, sharding), arrays), static)
 
 
-def _copies(leaf: jax.Array, sharding: NamedSharding) -> jax.Array:
-    """``leaf`` replicated over ``sharding``'s devices, from copies made on this process alone.
+def place_like(tree: Tree, like: Tree) -> Tree:
+    """``tree``'s arrays laid out over the devices as ``like``'s are (a checkpoint's as a built state's).
+
+    Each process puts the parts of its own devices, without communication: over
+    several processes, every one must pass the same values (the same
+    experiment, the same checkpoint), as the processes of one run do.
+    """
+    arrays, static = eqx.partition(tree, eqx.is_array)
+    models = eqx.filter(like, eqx.is_array)
+    return eqx.combine(jax.tree.map(lambda leaf, model: _place(leaf, model.sharding), arrays, models), static)
+
+
+def _place(leaf: jax.Array, sharding: jax.sharding.Sharding) -> jax.Array:
+    """``leaf`` laid out as ``sharding`` says, from the parts of this process's devices alone.
 
     ``jax.device_put`` would refuse a committed array for other processes'
-    devices, and compare any other array across the processes first. The
-    copies go in the mesh's order of devices, which random keys need.
+    devices, and compare any other array across the processes first. The parts
+    go in the order of the sharding's devices, which random keys need.
     """
     if leaf.sharding == sharding:
         return leaf
-    devices = sharding.addressable_devices_indices_map(leaf.shape)
-    copies = [jax.device_put(leaf, device) for device in devices]
-    return jax.make_array_from_single_device_arrays(leaf.shape, sharding, copies)
+    parts = sharding.addressable_devices_indices_map(leaf.shape).items()
+    return jax.make_array_from_single_device_arrays(
+        leaf.shape, sharding, [jax.device_put(leaf[index], device) for device, index in parts]
+    )

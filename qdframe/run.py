@@ -26,7 +26,7 @@ from jaxtyping import Array, Int, PyTree
 from tqdm.auto import tqdm
 
 from .checkpoint import resume_runs, save_checkpoint
-from .devices import devices_for, replicate, shard_seeds
+from .devices import devices_for, place_like, shard_seeds
 from .distributed import is_writer, local
 from .map_elites import MAPElites, QDState, run_compiled
 from .memory import ProgramMemory, check_fits, seeds_that_fit
@@ -222,7 +222,7 @@ def run_together(
     done = int(states[0].generation)
     if len(assemblies) == 1:
         algorithm = assemblies[0].algorithm
-        state = replicate(states[0], algorithm.mesh)  # a checkpoint's arrays come back on the host
+        state = place_like(states[0], assemblies[0].state)  # a checkpoint's arrays come back on the host
         chunks = CompiledChunks(run_compiled)
     else:
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))

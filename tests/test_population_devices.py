@@ -100,6 +100,18 @@ def test_pga_me_archives_agree_on_one_and_two_devices_and_the_replay_rows_are_sp
         assert leaf.sharding.is_equivalent_to(rows, leaf.ndim)
 
 
+@pytest.mark.slow
+def test_pga_me_over_two_devices_runs_chunk_after_chunk_and_resumes_to_the_same_archive(tmp_path):
+    """The replay rows stay split from chunk to chunk, and a checkpoint's are split again on resume."""
+    config = PGA | {"algorithm": {"name": "map-elites", "devices": 2}, "log_every": 2, "checkpoint_every": 2}
+    experiment = Experiment.model_validate(config | {"output_dir": str(tmp_path)})
+    whole = experiment.run(progress=False).state.archive
+    (tmp_path / "checkpoints" / "generation-000000004.npz").unlink()
+    resumed = experiment.run(progress=False, resume=True).state.archive
+    for one, other in zip(jax.tree.leaves(whole), jax.tree.leaves(resumed), strict=True):
+        np.testing.assert_array_equal(np.asarray(one), np.asarray(other))
+
+
 def test_the_compiled_generation_keeps_the_archive_whole_on_every_device():
     experiment = Experiment.model_validate(ISO_LINE | {"algorithm": {"name": "map-elites", "devices": 2}})
     assembly = experiment.build()
