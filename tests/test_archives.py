@@ -8,7 +8,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from pydantic import ValidationError
 
 from qdframe.archives import (
     IMPROVED,
@@ -324,13 +323,3 @@ def test_cvt_search_option_reaches_the_archive_and_agrees_on_cpu():
     assert "approx_top_k" in primitive_names(approximate.niche_of, descriptors)
     assert "approx_top_k" not in primitive_names(exact.niche_of, descriptors)
     np.testing.assert_array_equal(approximate.niche_of(descriptors), exact.niche_of(descriptors))
-
-
-@pytest.mark.parametrize("value", [0.0, -0.5, 1.01])
-def test_cvt_search_defaults_to_exact_and_its_recall_target_is_checked_and_named(value):
-    assert CVTArchiveConfig().search == "exact"
-    with pytest.raises(ValidationError) as error:
-        CVTArchiveConfig(search="approximate", recall_target=value)
-    assert [problem["loc"] for problem in error.value.errors()] == [("recall_target",)]
-    with pytest.raises(ValidationError, match="'exact' or 'approximate'"):
-        CVTArchiveConfig(search="fast")

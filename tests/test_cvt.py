@@ -7,8 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from pydantic import ValidationError
 
+from qdframe.archives.cvt import CVTArchiveConfig
 from qdframe.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
+from qdframe.descriptors.occupancy import OccupancyConfig
 
 from helpers import equations, primitive_names
 
@@ -91,3 +94,14 @@ def test_approximate_search_on_cpu_finds_the_exact_nearest_centroids(n_centroids
     exact = np.asarray(nearest_centroid(points, centroids))
     approximate = np.asarray(nearest_centroid(points, centroids, search="approximate", recall_target=0.9))
     np.testing.assert_array_equal(approximate, exact)
+
+
+@pytest.mark.parametrize("config", [OccupancyConfig, CVTArchiveConfig])
+@pytest.mark.parametrize("value", [0.0, -0.5, 1.01])
+def test_search_defaults_to_exact_and_a_bad_recall_target_is_named(config, value):
+    assert config().search == "exact"
+    with pytest.raises(ValidationError) as error:
+        config(search="approximate", recall_target=value)
+    assert [problem["loc"] for problem in error.value.errors()] == [("recall_target",)]
+    with pytest.raises(ValidationError, match="'exact' or 'approximate'"):
+        config(search="fast")

@@ -144,16 +144,6 @@ def test_occupancy_search_option_reaches_the_bins_search_and_agrees_on_cpu():
     np.testing.assert_array_equal(approximate.bin_indices(rollout), exact.bin_indices(rollout))
 
 
-@pytest.mark.parametrize("value", [0.0, -0.5, 1.5])
-def test_occupancy_search_defaults_to_exact_and_its_recall_target_is_checked_and_named(value):
-    assert OccupancyConfig().search == "exact"
-    with pytest.raises(ValidationError) as error:
-        OccupancyConfig(search="approximate", recall_target=value)
-    assert [problem["loc"] for problem in error.value.errors()] == [("recall_target",)]
-    with pytest.raises(ValidationError, match="'exact' or 'approximate'"):
-        OccupancyConfig(search="fast")
-
-
 def test_occupancy_build_checks_the_tasks_bounds():
     class TooFew(PointMaze):
         @property
