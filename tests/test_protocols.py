@@ -113,7 +113,8 @@ def test_occupancy_memory_is_bounded_on_ant_maze_sized_rollouts():
             extras={},
         )
     )
-    compiled = jax.jit(lambda d, r: d(None, r, key=KEY)).lower(descriptor, rollout).compile()
+    keys = jax.random.split(KEY, batch)
+    compiled = jax.jit(lambda d, r: d(None, r, keys=keys)).lower(descriptor, rollout).compile()
     temporary = compiled.memory_analysis().temp_size_in_bytes
     all_distances = batch * time * bins * 4
     # The squashed points themselves (~170 MB) are the floor; all distances would be 770 MB.
