@@ -1,4 +1,4 @@
-"""A chunk's memory: the estimate a run prints before it starts, against the peak measured running it.
+"""A chunk's memory: the estimate a run prints after its first chunk, against the peak measured running it.
 
 The estimate is XLA's accounting of the compiled chunk (`qdframe.memory.ProgramMemory`:
 arguments + outputs + temporaries - donated). The measurement is the process's
@@ -21,7 +21,7 @@ import jax
 from qdframe import Experiment
 from qdframe.cli import apply_override, load_raw
 from qdframe.map_elites import run_compiled
-from qdframe.run import CompiledChunks
+from qdframe.memory import ProgramMemory
 
 
 def resident_bytes(field: str) -> int:
@@ -43,11 +43,11 @@ def main() -> None:
         apply_override(raw, assignment)
     experiment = Experiment.model_validate(raw)
     assembly = experiment.build()
-    chunks = CompiledChunks(run_compiled)
-    memory = chunks.memory(assembly.algorithm, assembly.state, args.generations)
+    chunk = run_compiled.lower(assembly.algorithm, assembly.state, args.generations).compile()
+    memory = ProgramMemory.of(chunk.compiled)
     Path("/proc/self/clear_refs").write_text("5")  # the high-water mark starts again from here
     before = resident_bytes("VmRSS")
-    jax.block_until_ready(chunks(assembly.algorithm, assembly.state, args.generations))
+    jax.block_until_ready(chunk(assembly.algorithm, assembly.state, args.generations))
     measured = resident_bytes("VmHWM") - before + memory.arguments
     gib = 2**30
     print(f"{args.preset} {' '.join(args.set)}, a {args.generations}-generation chunk on {jax.devices()[0]}")

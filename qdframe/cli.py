@@ -16,7 +16,6 @@ from pydantic import ValidationError
 from .devices import DeviceCountError, expose_cpu_cores
 from .distributed import DistributedError, initialize, is_writer
 from .loggers import MissingPackageError
-from .memory import ProgramTooLargeError
 from .outputs import OutputDirectoryError
 
 PRESETS = resources.files("qdframe") / "presets"
@@ -25,7 +24,6 @@ PRESETS = resources.files("qdframe") / "presets"
 RUN_ERRORS = (
     OutputDirectoryError,
     MissingPackageError,
-    ProgramTooLargeError,
     DeviceCountError,
     DistributedError,
 )

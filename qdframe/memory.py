@@ -1,4 +1,4 @@
-"""Memory: how many seeds fit side by side, and whether a compiled chunk fits on its devices."""
+"""Memory: how many seeds fit side by side, and what a compiled chunk takes on each device."""
 
 from __future__ import annotations
 
@@ -39,16 +39,6 @@ def free_memory_bytes() -> int:
     return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
-HEADROOM = 1.2
-"""How much more than XLA's estimate a chunk is allowed to need: on Ant-Maze with the occupancy
-descriptor the measured peak of a chunk's first run was 1.09 times the estimate
-(``benchmarks/chunk_memory.py``)."""
-
-
-class ProgramTooLargeError(MemoryError):
-    """A compiled program needs more memory than its devices have free; raised before it runs."""
-
-
 @dataclass(frozen=True)
 class ProgramMemory:
     """What XLA reserves on each device for one compiled program, from its own accounting.
@@ -79,29 +69,22 @@ class ProgramMemory:
         return self.arguments + self.outputs + self.temporaries - self.aliased
 
 
-def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) -> str:
-    """A line giving ``memory``'s peak per device against the free memory of ``devices``.
+def memory_line(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) -> str:
+    """A line giving ``memory``'s peak per device beside the free memory of ``devices``.
 
-    Raises `ProgramTooLargeError`, saying what to shrink, where it cannot fit
-    with `HEADROOM`: an accelerator's peak against its own free memory; CPU
-    devices share the host's RAM, so their peaks add up against it.
+    An accelerator's free memory is its own; CPU devices share the host's RAM,
+    which is what the line gives for them.
     """
     count = len(devices)
     if devices[0].platform == "cpu":
-        needed, free, where = memory.peak * count, free_memory_bytes(), "in host RAM"
+        free, where = free_memory_bytes(), "in host RAM"
     else:
-        needed, free, where = memory.peak, min(_device_free_bytes(device) for device in devices), "per device"
-    line = (
+        free, where = min(_device_free_bytes(device) for device in devices), "per device"
+    return (
         f"memory: {_gib(memory.peak)} per device on {count} {devices[0].platform} device(s) for {what} "
         f"(state {_gib(memory.arguments)}, temporaries {_gib(memory.temporaries)}); "
         f"{_gib(free)} free {where}"
     )
-    if HEADROOM * needed > free:
-        raise ProgramTooLargeError(
-            f"{line}: it does not fit; lower batch_size, the task's episode_length, the descriptor's "
-            "size or an emitter's replay_size, or spread the batch over more devices (algorithm.devices)"
-        )
-    return line
 
 
 def _device_free_bytes(device: jax.Device) -> int:

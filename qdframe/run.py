@@ -29,7 +29,7 @@ from .checkpoint import resume_runs, save_checkpoint
 from .devices import devices_for, place_like, shard_seeds
 from .distributed import is_writer, local
 from .map_elites import MAPElites, QDState, run_compiled
-from .memory import ProgramMemory, check_fits, seeds_that_fit
+from .memory import ProgramMemory, memory_line, seeds_that_fit
 from .metrics_log import RunLog, metric_columns
 from .outputs import claim_output, write_results
 
@@ -159,31 +159,28 @@ def _index(tree: object, i: int) -> object:
     return jax.tree.map(lambda leaf: leaf[i], tree)
 
 
-class CompiledChunks:
-    """A chunk program (`run_compiled` or `run_mapped`) compiled ahead of time, once per chunk length.
+class Chunks:
+    """A chunk program (`run_compiled` or `run_mapped`) with its options, and the memory of its executable.
 
-    Compiling before running lets a run say, and check, the memory a chunk needs
-    on each device (`check_fits`) before its first generation; the same
-    executable then runs every chunk of that length.
+    Chunks run through the jitted program, compiled on the first chunk of each
+    length (and kept in the persistent compile cache where it is on). ``memory``
+    asks afterwards for the executable of a length that already ran, which JAX
+    hands back without compiling again. Compiling ahead of time instead, to say
+    the memory before the first chunk, crashed twice inside XLA while writing the
+    executable to the compile cache, in a long test session.
     """
 
     def __init__(self, program, **options: int):
         self.program, self.options = program, options
-        self.compiled: dict[int, object] = {}
-
-    def _executable(self, algorithm: PyTree, state: PyTree, generations: int):
-        if generations not in self.compiled:
-            lowered = self.program.lower(algorithm, state, generations, **self.options)
-            self.compiled[generations] = lowered.compile()
-        return self.compiled[generations]
 
     def memory(self, algorithm: PyTree, state: PyTree, generations: int) -> ProgramMemory:
-        """Per-device memory of the ``generations``-long chunk from ``state``."""
-        return ProgramMemory.of(self._executable(algorithm, state, generations).compiled)
+        """Per-device memory of the ``generations``-long chunk from ``state``, once one has run."""
+        lowered = self.program.lower(algorithm, state, generations, **self.options)
+        return ProgramMemory.of(lowered.compile().compiled)
 
     def __call__(self, algorithm: PyTree, state: PyTree, generations: int) -> tuple[PyTree, dict]:
         """``generations`` generations from ``state`` (donated): the new state and its metrics."""
-        return self._executable(algorithm, state, generations)(algorithm, state, generations, **self.options)
+        return self.program(algorithm, state, generations, **self.options)
 
 
 def run_together(
@@ -223,18 +220,12 @@ def run_together(
     if len(assemblies) == 1:
         algorithm = assemblies[0].algorithm
         state = place_like(states[0], assemblies[0].state)  # a checkpoint's arrays come back on the host
-        chunks = CompiledChunks(run_compiled)
+        chunks = Chunks(run_compiled)
     else:
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
         state = shard_seeds(stack_trees(states), len(assemblies))
-        chunks = CompiledChunks(run_mapped, devices=devices_for(len(assemblies)))
-    if done < first.generations:
-        size = min(first.log_every, first.generations - done)
-        mine = jax.tree.leaves(state)[0].sharding.addressable_devices  # those whose memory this process uses
-        devices = sorted(mine, key=lambda device: device.id)
-        line = check_fits(chunks.memory(algorithm, state, size), devices, f"a {size}-generation chunk")
-        if progress and is_writer():
-            tqdm.write(line)
+        chunks = Chunks(run_mapped, devices=devices_for(len(assemblies)))
+    said_memory = not (progress and is_writer())
     for log, rows in zip(logs, history, strict=True):
         log.start(columns, rows)
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
@@ -249,6 +240,13 @@ def run_together(
     while done < first.generations:
         chunk = min(first.log_every, first.generations - done)
         state, metrics = chunks(algorithm, state, chunk)
+        if not said_memory:  # after the first chunk, whose executable is then at hand
+            mine = jax.tree.leaves(state)[0].sharding.addressable_devices  # whose memory this process uses
+            devices = sorted(mine, key=lambda device: device.id)
+            tqdm.write(
+                memory_line(chunks.memory(algorithm, state, chunk), devices, f"a {chunk}-generation chunk")
+            )
+            said_memory = True
         metrics = {
             name: np.asarray(value).reshape(len(experiments), chunk) for name, value in local(metrics).items()
         }
