@@ -13,6 +13,10 @@ import pytest
 
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_numpy_dtype_promotion", "strict")
+# No persistent compile cache inside the test process: with it on (the CLI tests turn it
+# on for the rest of the session), XLA segfaulted serialising an executable late in full
+# runs, three times at different tests. Tests that check the cache run it in a subprocess.
+jax.config.update("jax_enable_compilation_cache", False)
 
 
 @pytest.fixture
