@@ -165,9 +165,7 @@ class Chunks:
     Chunks run through the jitted program, compiled on the first chunk of each
     length (and kept in the persistent compile cache where it is on). ``memory``
     asks afterwards for the executable of a length that already ran, which JAX
-    hands back without compiling again. Compiling ahead of time instead, to say
-    the memory before the first chunk, crashed twice inside XLA while writing the
-    executable to the compile cache, in a long test session.
+    hands back without compiling again.
     """
 
     def __init__(self, program, **options: int):
