@@ -13,10 +13,19 @@ import pytest
 
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_numpy_dtype_promotion", "strict")
-# No persistent compile cache inside the test process: with it on (the CLI tests turn it
-# on for the rest of the session), XLA segfaulted serialising an executable late in full
-# runs, three times at different tests. Tests that check the cache run it in a subprocess.
+# Late in full runs XLA segfaulted, each time at a different test that passes alone: three
+# times writing an executable to the persistent compile cache, once compiling with the cache
+# off. Every compiled program stays mapped in the process, so each test module's programs
+# are freed when it ends (`free_compiled_programs`), and the process keeps no persistent
+# cache (the cache's own test runs in a subprocess).
 jax.config.update("jax_enable_compilation_cache", False)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def free_compiled_programs():
+    """Drop every compiled program once a test module is done with them."""
+    yield
+    jax.clear_caches()
 
 
 @pytest.fixture
