@@ -21,7 +21,8 @@ import jax.numpy as jnp
 
 from qdframe import Experiment
 from qdframe.cli import load_raw
-from qdframe.map_elites import policy_keys, run_compiled
+from qdframe.map_elites import run_compiled
+from qdframe.types import policy_keys, population_size
 
 from timing import median_seconds
 
@@ -39,7 +40,7 @@ def measure(preset: str, generations: int, repeats: int) -> dict[str, float]:
     key = jax.random.key(1)
 
     ask = eqx.filter_jit(lambda a, s, k: a.emitter.ask(s.emitter_state, s.archive, key=k))
-    score = eqx.filter_jit(lambda a, g, k: a.scorer(g, keys=policy_keys(k, g)))
+    score = eqx.filter_jit(lambda a, g, k: a.scorer(g, keys=policy_keys(k, population_size(g))))
     describe = eqx.filter_jit(lambda a, s, r, k: a.describe(s.descriptor_state, r, key=k))
     # The archive (second argument) is donated, as in the loop; the candidates are not.
     insert = eqx.filter_jit(

@@ -29,8 +29,9 @@ import jax.numpy as jnp
 from qdframe import Experiment, MAPElites
 from qdframe.cli import load_raw
 from qdframe.devices import expose_cpu_cores, shard_seeds
-from qdframe.map_elites import policy_keys, run_compiled
+from qdframe.map_elites import run_compiled
 from qdframe.run import run_vmapped, stack_trees
+from qdframe.types import policy_keys, population_size
 
 from timing import median_seconds
 
@@ -119,7 +120,7 @@ def main() -> None:
 
     ask = eqx.filter_jit(lambda e, s, a, k: e.ask(s, a, key=k))
     tell = eqx.filter_jit(lambda e, s, a, evaluation, k: e.tell(s, a, evaluation, key=k))
-    score = eqx.filter_jit(lambda scorer, g, k: scorer(g, keys=policy_keys(k, g)))
+    score = eqx.filter_jit(lambda scorer, g, k: scorer(g, keys=policy_keys(k, population_size(g))))
     offspring = state.archive.sample(experiment.batch_size, key=key)
     fitness, rollout = score(algorithm.scorer, offspring, key)
     features = algorithm.descriptor.features(rollout)

@@ -29,10 +29,10 @@ from pydantic import (
 )
 
 from .devices import population_mesh, replicate
-from .map_elites import MAPElites, QDState, policy_keys
+from .map_elites import MAPElites, QDState
 from .protocols import Archive, Descriptor, Env, Scorer
 from .registry import components, lookup
-from .types import Genotypes, Key
+from .types import Genotypes, Key, policy_keys, population_size
 
 if TYPE_CHECKING:
     from .run import RunResult
@@ -242,7 +242,7 @@ def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotyp
     """
     if not descriptor.learned:
         return {}
-    keys = policy_keys(jax.random.key(0), population)
+    keys = policy_keys(jax.random.key(0), population_size(population))
     features = jax.eval_shape(lambda: descriptor.features(scorer(population, keys=keys)[1]))
     return jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), features)
 

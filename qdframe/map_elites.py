@@ -17,7 +17,7 @@ from jaxtyping import Array, Float, Int, PyTree
 
 from .protocols import Archive, Descriptor, Emitter, Scorer
 from .replay import ReplayBuffer
-from .types import Descriptors, Evaluation, Fitness, Genotypes, Key, Rollout
+from .types import Descriptors, Evaluation, Fitness, Genotypes, Key, Rollout, policy_keys, population_size
 
 POPULATION = "population"
 """The mesh axis a batch of offspring is split along (`MAPElites.mesh`)."""
@@ -113,7 +113,7 @@ class MAPElites(eqx.Module):
             fitness, rollout = self.scorer(genotypes, keys=keys)
             return fitness, rollout, self.descriptor.features(rollout)
 
-        return self._per_device(share)(genotypes, policy_keys(key, genotypes))
+        return self._per_device(share)(genotypes, policy_keys(key, population_size(genotypes)))
 
     def describe(self, descriptor_state: PyTree, rollout: Rollout, *, key: Key) -> Descriptors:
         """Descriptors of a scored batch's ``rollout``, one key per policy."""
@@ -121,7 +121,7 @@ class MAPElites(eqx.Module):
         def share(rollout: Rollout, keys: jax.Array, state: PyTree) -> Descriptors:
             return self.descriptor(state, rollout, keys=keys)
 
-        keys = jax.random.split(key, rollout.observations.shape[0] // rollout.repeats)
+        keys = policy_keys(key, rollout.policies)
         return self._per_device(share, replicated=1)(rollout, keys, descriptor_state)
 
     def _per_device(self, share, replicated: int = 0):
@@ -179,11 +179,6 @@ class MAPElites(eqx.Module):
     ) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
         """``generations`` generations in one ``lax.scan``; metrics stacked per generation."""
         return jax.lax.scan(lambda s, _: self.step(s), state, length=generations)
-
-
-def policy_keys(key: Key, genotypes: Genotypes) -> jax.Array:
-    """One key per policy of ``genotypes``."""
-    return jax.random.split(key, jax.tree.leaves(genotypes)[0].shape[0])
 
 
 run_compiled = eqx.filter_jit(MAPElites.run, donate="all-except-first")

@@ -16,10 +16,9 @@ from jaxtyping import Array, Bool, Float
 from .archive_io import save_archive
 from .checkpoint import checkpoints
 from .distributed import barrier, is_writer, local
-from .map_elites import policy_keys
 from .plots import plot_archive, plot_arena, plot_progress
 from .spaces import Box
-from .types import Fitness, Genotypes, Key, Rollout
+from .types import Fitness, Genotypes, Key, Rollout, policy_keys, population_size
 
 if TYPE_CHECKING:
     from .experiment import Experiment
@@ -168,7 +167,7 @@ def episode_path(rollout: Rollout) -> Float[np.ndarray, "steps 2"]:
 
 @eqx.filter_jit
 def _replay(scorer: Scorer, genotypes: Genotypes, key: Key) -> tuple[Fitness, Rollout]:
-    return scorer(genotypes, keys=policy_keys(key, genotypes))
+    return scorer(genotypes, keys=policy_keys(key, population_size(genotypes)))
 
 
 @eqx.filter_jit

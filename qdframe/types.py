@@ -30,6 +30,17 @@ Keys: TypeAlias = KeyArray[Array, " batch"]
 Genotypes: TypeAlias = PyTree[Array]
 """A population: any pytree of arrays whose leaves share a leading batch axis."""
 
+
+def population_size(genotypes: Genotypes) -> int:
+    """Policies in ``genotypes``: the leading axis its leaves share."""
+    return jax.tree.leaves(genotypes)[0].shape[0]
+
+
+def policy_keys(key: Key, policies: int) -> Keys:
+    """``policies`` keys drawn from ``key``, one per policy, as a `Scorer` and a `Descriptor` take them."""
+    return jax.random.split(key, policies)
+
+
 Fitness: TypeAlias = Float[Array, " batch"]
 Descriptors: TypeAlias = Float[Array, "batch descriptor"]
 Scalar: TypeAlias = Float[Array, ""]
@@ -61,6 +72,11 @@ class Rollout(eqx.Module):
     repeats: int = eqx.field(static=True, default=1)
 
     @property
+    def policies(self) -> int:
+        """Policies rolled out: the batch axis over ``repeats``."""
+        return self.final_observations.shape[0] // self.repeats
+
+    @property
     def lengths(self) -> Int[Array, " batch"]:
         """Number of valid steps of each rollout (at least 1)."""
         return jnp.sum(self.mask, axis=1)
@@ -74,12 +90,12 @@ class Rollout(eqx.Module):
         """Observation after each step: the next step's, or the final one."""
         return jnp.concatenate([self.observations[:, 1:], self.final_observations[:, None]], axis=1)
 
-    def at_last_valid_step(self, values: Float[Array, "batch time *rest"]) -> Float[Array, "batch *rest"]:
+    def at_last_valid_step(self, values: Float[Array, "batch time *rest"]) -> Float[Array, "batch *rest"]:  # noqa: F821
         """Pick each rollout's entry of ``values`` at its last valid step."""
         index = self.lengths - 1
         return jnp.take_along_axis(values, index.reshape((-1,) + (1,) * (values.ndim - 1)), axis=1).squeeze(1)
 
-    def per_policy(self, values: Float[Array, "batch *rest"]) -> Float[Array, "policies *rest"]:
+    def per_policy(self, values: Float[Array, "batch *rest"]) -> Float[Array, "policies *rest"]:  # noqa: F821
         """Average per-rollout ``values`` over the ``repeats`` rollouts of each policy."""
         return jnp.mean(values.reshape((-1, self.repeats) + values.shape[1:]), axis=1)
 

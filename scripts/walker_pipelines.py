@@ -48,9 +48,8 @@ from qdframe import Experiment
 from qdframe.cli import COMPILE_CACHE, load_raw, use_compile_cache
 from qdframe.descriptors.foot_contact import FootContactConfig
 from qdframe.envs.walker2d import Walker2DConfig
-from qdframe.map_elites import policy_keys
 from qdframe.scorers.rollout import RolloutScorer, RolloutScorerConfig
-from qdframe.types import Rollout
+from qdframe.types import Rollout, policy_keys, population_size
 
 POSTURE = jnp.array([-0.2, -0.3, 0.0, -0.2, -0.3, 0.0])
 """Joint-angle targets of the PD gaits: hips and knees slightly bent, ankles level."""
@@ -169,7 +168,8 @@ def mlp_rollouts(env, policies: int, seed: int) -> Rollout:
     make = Experiment.model_validate(load_raw("walker2d-occupancy")).policy.build(env)
     population = eqx.filter_vmap(make)(jax.random.split(population_key, policies))
     scorer = RolloutScorerConfig().build(env, key=start_key(seed))
-    return eqx.filter_jit(scorer)(population, keys=policy_keys(jax.random.key(0), population))[1]
+    keys = policy_keys(jax.random.key(0), population_size(population))
+    return eqx.filter_jit(scorer)(population, keys=keys)[1]
 
 
 def summary(env, rollout: Rollout) -> dict[str, np.ndarray]:
@@ -182,7 +182,7 @@ def summary(env, rollout: Rollout) -> dict[str, np.ndarray]:
             descriptor(
                 None,
                 rollout,
-                keys=jax.random.split(jax.random.key(0), len(rollout.final_observations) // rollout.repeats),
+                keys=policy_keys(jax.random.key(0), rollout.policies),
             )
         ),
         "x": np.asarray(rollout.at_last_valid_step(rollout.extras["position"])[:, 0]),
@@ -259,9 +259,8 @@ def smoke_runs(backends: list[str], generations: int, episode: int, seeds: list[
             carried = []
             for other, env in envs.items():
                 scorer = RolloutScorer(env=env, start_key=start_key(seed))
-                fitness = np.asarray(
-                    eqx.filter_jit(scorer)(elites, keys=policy_keys(jax.random.key(0), elites))[0]
-                )
+                keys = policy_keys(jax.random.key(0), population_size(elites))
+                fitness = np.asarray(eqx.filter_jit(scorer)(elites, keys=keys)[0])
                 carried.append((other, fitness.max(), fitness.mean()))
             row = (backend, seed, result.best_fitness, float(result.metrics["coverage"][-1]), per_generation)
             table.append((*row, total, carried))

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from qdframe.types import Evaluation, Rollout
+from qdframe.types import Evaluation, Rollout, policy_keys
 
 
 def make_rollout(
@@ -40,7 +40,7 @@ def make_evaluation(genotypes, rollout, *, fitness=None, descriptors=None, statu
 
     The improvement is the fitness (every niche empty), as for a first insertion.
     """
-    policies = rollout.observations.shape[0] // rollout.repeats
+    policies = rollout.policies
     fitness = jnp.zeros(policies) if fitness is None else jnp.asarray(fitness, dtype=jnp.float32)
     return Evaluation(
         genotypes=genotypes,
@@ -57,7 +57,7 @@ def describe(descriptor, rollout: Rollout, state=None):
     return descriptor(
         state,
         rollout,
-        keys=jax.random.split(jax.random.key(0), len(rollout.final_observations) // rollout.repeats),
+        keys=policy_keys(jax.random.key(0), rollout.policies),
     )
 
 

@@ -8,8 +8,9 @@ import pytest
 
 from qdframe import Experiment
 from qdframe.cli import load_raw
-from qdframe.map_elites import policy_keys, run_compiled
+from qdframe.map_elites import run_compiled
 from qdframe.run import run_vmapped, stack_trees
+from qdframe.types import policy_keys, population_size
 
 SMALL_TRAINING = {"epochs": 3, "late_epochs": 1, "steps_per_epoch": 2, "batch_size": 8}
 
@@ -41,7 +42,7 @@ def test_the_encoder_learns_point_maze_positions_in_200_generations(capsys):
     untrained = loss(eqx.filter(descriptor.initial, eqx.is_array))
     first, last = loss(initial.network), loss(state.descriptor_state.network)
     genotypes = jax.tree.map(lambda leaf: leaf[filled], archive.genotypes)
-    rollout = algorithm.scorer(genotypes, keys=policy_keys(jax.random.key(0), genotypes))[1]
+    rollout = algorithm.scorer(genotypes, keys=policy_keys(jax.random.key(0), population_size(genotypes)))[1]
     final = np.asarray(rollout.per_policy(rollout.at_last_valid_step(rollout.extras["position"])))
     codes = np.asarray(archive.descriptors)[filled]
     order = np.random.default_rng(0).permutation(filled.size)

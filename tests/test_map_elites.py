@@ -13,8 +13,9 @@ from qdframe.archives import NEW_NICHE, CVTArchive
 from qdframe.cvt import kmeans_centroids
 from qdframe.emitters import IsoLine
 from qdframe.experiment import features_example
-from qdframe.map_elites import policy_keys, run_compiled
+from qdframe.map_elites import run_compiled
 from qdframe.spaces import Box
+from qdframe.types import policy_keys, population_size
 
 EXPERIMENT = Experiment.model_validate(
     {
@@ -186,7 +187,7 @@ def test_a_learned_descriptor_describes_the_initial_population_trained_and_redes
     )
     # The initial population is described by the state trained on it, not by an untrained one.
     final = descriptor.features(
-        algorithm.scorer(population, keys=policy_keys(jax.random.key(0), population))[1]
+        algorithm.scorer(population, keys=policy_keys(jax.random.key(0), population_size(population)))[1]
     )["final"]
     np.testing.assert_allclose(state.descriptor_state["centre"], jnp.mean(final, axis=0), rtol=1e-6)
     assert float(jnp.max(jnp.abs(state.descriptor_state["centre"]))) > 1e-3

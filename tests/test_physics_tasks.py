@@ -12,9 +12,9 @@ from qdframe.envs._brax_task import brax_numerics
 from qdframe.envs.ant_maze import AntMazeConfig, AntMazeNoJumpConfig
 from qdframe.envs.ant_trap import AntTrapConfig
 from qdframe.envs.walker2d import Walker2DConfig
-from qdframe.map_elites import policy_keys
 from qdframe.policies.mlp import MLPConfig
 from qdframe.scorers.rollout import RolloutScorerConfig
+from qdframe.types import policy_keys, population_size
 
 from helpers import describe
 
@@ -83,7 +83,7 @@ def test_walker_foot_contacts_lie_in_the_unit_interval_and_follow_the_gait(key):
     descriptor = FootContactConfig().build(env, key=key)
     population = eqx.filter_vmap(MLPConfig(hidden=(32, 32)).build(env))(jax.random.split(key, 8))
     _, rollout = eqx.filter_jit(RolloutScorerConfig().build(env, key=key))(
-        population, keys=policy_keys(key, population)
+        population, keys=policy_keys(key, population_size(population))
     )
     contacts = np.asarray(describe(descriptor, rollout))
     assert contacts.shape == (8, 2)

@@ -6,9 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from qdframe.envs.point_maze import PointMaze
-from qdframe.map_elites import policy_keys
 from qdframe.policies.mlp import MLPPolicy
 from qdframe.scorers.rollout import RolloutScorer
+from qdframe.types import policy_keys, population_size
 
 
 def population(n, *, key, hidden=(8,)):
@@ -33,7 +33,7 @@ def test_a_policy_that_reaches_the_goal_stops_counting_rewards():
     env = NearGoal(episode_length=20)
     scorer = RolloutScorer(env=env, start_key=jax.random.key(0))
     constant = constant_policy(2, [0.0, 0.9])
-    fitness, rollout = scorer(constant, keys=policy_keys(jax.random.key(1), constant))
+    fitness, rollout = scorer(constant, keys=policy_keys(jax.random.key(1), population_size(constant)))
     mask = np.asarray(rollout.mask)
     dones = np.asarray(rollout.dones)
     # 0.6 -> 0.69 -> 0.78 (inside the goal square [0.75, 0.85]): done on the second step.
@@ -48,13 +48,13 @@ def test_fixed_start_is_shared_and_random_starts_differ():
     env = PointMaze(episode_length=5)
     policies = population(4, key=jax.random.key(3))
     fixed = RolloutScorer(env=env, start_key=jax.random.key(7))
-    _, first = fixed(policies, keys=policy_keys(jax.random.key(1), policies))
-    _, second = fixed(policies, keys=policy_keys(jax.random.key(2), policies))
+    _, first = fixed(policies, keys=policy_keys(jax.random.key(1), population_size(policies)))
+    _, second = fixed(policies, keys=policy_keys(jax.random.key(2), population_size(policies)))
     starts = np.asarray(first.observations[:, 0])
     assert np.all(starts == starts[0])
     np.testing.assert_array_equal(first.observations, second.observations)
     random = RolloutScorer(env=env, start_key=jax.random.key(7), random_starts=True)
-    _, varied = random(policies, keys=policy_keys(jax.random.key(1), policies))
+    _, varied = random(policies, keys=policy_keys(jax.random.key(1), population_size(policies)))
     assert len({tuple(row) for row in np.asarray(varied.observations[:, 0])}) == 4
 
 
@@ -62,7 +62,7 @@ def test_repeats_roll_each_policy_out_several_times_and_average_fitness():
     env = PointMaze(episode_length=6)
     policies = population(3, key=jax.random.key(3))
     scorer = RolloutScorer(env=env, start_key=jax.random.key(0), random_starts=True, repeats=4)
-    fitness, rollout = scorer(policies, keys=policy_keys(jax.random.key(5), policies))
+    fitness, rollout = scorer(policies, keys=policy_keys(jax.random.key(5), population_size(policies)))
     assert fitness.shape == (3,)
     assert rollout.observations.shape == (12, 6, 2) and rollout.repeats == 4
     per_rollout = env.fitness(rollout).reshape(3, 4)
@@ -73,7 +73,7 @@ def test_positions_are_recorded_after_each_step():
     env = PointMaze(episode_length=4)
     scorer = RolloutScorer(env=env, start_key=jax.random.key(0))
     pair = population(2, key=jax.random.key(1))
-    _, rollout = scorer(pair, keys=policy_keys(jax.random.key(2), pair))
+    _, rollout = scorer(pair, keys=policy_keys(jax.random.key(2), population_size(pair)))
     np.testing.assert_array_equal(rollout.extras["position"], rollout.next_observations())
 
 

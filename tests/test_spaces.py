@@ -19,7 +19,7 @@ class Latent(AbstractFixedDescriptor):
     space: Unbounded
 
     def __call__(self, state, rollout, *, keys):
-        return jnp.zeros((rollout.observations.shape[0] // rollout.repeats, self.size))
+        return jnp.zeros((rollout.policies, self.size))
 
 
 def test_a_box_gives_its_bounds_and_k_means_centroids_inside_them():

@@ -321,7 +321,7 @@ class Latent(AbstractFixedDescriptor):
     space: Unbounded
 
     def __call__(self, state, rollout, *, keys):
-        return jnp.zeros((rollout.observations.shape[0] // rollout.repeats, self.size))
+        return jnp.zeros((rollout.policies, self.size))
 
 
 def test_the_config_builds_an_archive_over_an_unbounded_space_and_refuses_a_target_above_capacity():

@@ -14,7 +14,7 @@ from pydantic import PositiveInt
 
 from ..config import ScorerConfig
 from ..protocols import Env
-from ..types import Fitness, Genotypes, Key, Keys, Rollout
+from ..types import Fitness, Genotypes, Key, Keys, Rollout, population_size
 
 
 class RolloutScorer(eqx.Module):
@@ -38,7 +38,7 @@ class RolloutScorer(eqx.Module):
     def __call__(self, genotypes: Genotypes, *, keys: Keys) -> tuple[Fitness, Rollout]:
         """Fitness per policy (mean over repeats) and the full `Rollout`; random starts from ``keys``."""
         policies = jax.tree.map(lambda leaf: jnp.repeat(leaf, self.repeats, axis=0), genotypes)
-        n = jax.tree.leaves(policies)[0].shape[0]
+        n = population_size(policies)
         starts = self._starts(keys)
         # ``chunk`` rollouts at a time: their weights, read at every step, stay in cache.
         obs, actions, rewards, dones, mask, info, final = jax.lax.map(
