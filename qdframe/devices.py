@@ -59,6 +59,14 @@ class DeviceCountError(ValueError):
     """``algorithm.devices`` names more devices than there are, or a count the batch does not split over."""
 
 
+def check_batch_splits(batch_size: int, devices: int) -> None:
+    """Refuse a ``batch_size`` that ``devices`` devices cannot share evenly (at validation and at build)."""
+    if batch_size % devices:
+        raise DeviceCountError(
+            f"algorithm.devices: batch_size {batch_size} does not split over {devices} devices"
+        )
+
+
 def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
     """The mesh that splits each generation's ``batch_size`` offspring over ``devices`` devices.
 
@@ -75,10 +83,7 @@ def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
         )
     if count > len(available):
         raise DeviceCountError(f"algorithm.devices: {count} devices asked for, {len(available)} available")
-    if batch_size % count:
-        raise DeviceCountError(
-            f"algorithm.devices: batch_size {batch_size} does not split over {count} devices"
-        )
+    check_batch_splits(batch_size, count)
     return Mesh(np.asarray(available[:count]), (POPULATION,)) if count > 1 else None
 
 

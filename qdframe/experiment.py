@@ -28,7 +28,7 @@ from pydantic import (
     model_validator,
 )
 
-from .devices import population_mesh, replicate
+from .devices import check_batch_splits, population_mesh, replicate
 from .map_elites import MAPElites, QDState
 from .protocols import Archive, Descriptor, Env, Scorer
 from .registry import components, lookup
@@ -132,10 +132,8 @@ class Experiment(BaseModel):
     @model_validator(mode="after")
     def _batch_splits_over_devices(self) -> Experiment:
         devices = getattr(self.algorithm, "devices", 1) if self.algorithm.name == "map-elites" else 1
-        if isinstance(devices, int) and self.batch_size % devices:
-            raise ValueError(
-                f"algorithm.devices: batch_size {self.batch_size} does not split over {devices} devices"
-            )
+        if isinstance(devices, int):
+            check_batch_splits(self.batch_size, devices)
         return self
 
     def differs_from(self, saved: dict[str, Any]) -> list[str]:
