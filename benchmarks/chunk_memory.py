@@ -1,4 +1,4 @@
-"""A chunk's memory: the estimate a run prints after its first chunk, against the peak measured running it.
+"""A chunk's memory: the estimate a run prints before its first chunk, against the peak measured running it.
 
 The estimate is XLA's accounting of the compiled chunk (`qdframe.memory.ProgramMemory`:
 arguments + outputs + temporaries - donated). The measurement is the process's

@@ -16,6 +16,7 @@ from pydantic import ValidationError
 from .devices import DeviceCountError, expose_cpu_cores
 from .distributed import DistributedError, initialize, is_writer
 from .loggers import MissingPackageError
+from .memory import OutOfMemoryError
 from .outputs import OutputDirectoryError
 
 PRESETS = resources.files("qdframe") / "presets"
@@ -26,6 +27,7 @@ RUN_ERRORS = (
     MissingPackageError,
     DeviceCountError,
     DistributedError,
+    OutOfMemoryError,
 )
 """What a run refuses before it starts, said in one line (exit status 2)."""
 

@@ -36,7 +36,11 @@ def free_memory_bytes() -> int:
     device = jax.local_devices()[0]
     if device.platform != "cpu" and "bytes_limit" in (device.memory_stats() or {}):
         return _device_free_bytes(device)
-    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    return _host_available_bytes()
+
+
+class OutOfMemoryError(MemoryError):
+    """A run's compiled chunk needs more memory per device than its devices have free."""
 
 
 @dataclass(frozen=True)
@@ -75,21 +79,55 @@ def memory_line(memory: ProgramMemory, devices: Sequence[jax.Device], what: str)
     An accelerator's free memory is its own; CPU devices share the host's RAM,
     which is what the line gives for them.
     """
-    count = len(devices)
-    if devices[0].platform == "cpu":
-        free, where = free_memory_bytes(), "in host RAM"
-    else:
-        free, where = min(_device_free_bytes(device) for device in devices), "per device"
+    free, where = _free_on(devices)
     return (
-        f"memory: {_gib(memory.peak)} per device on {count} {devices[0].platform} device(s) for {what} "
+        f"memory: {_gib(memory.peak)} per device on {_count(devices)} for {what} "
         f"(state {_gib(memory.arguments)}, temporaries {_gib(memory.temporaries)}); "
         f"{_gib(free)} free {where}"
     )
 
 
+def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) -> None:
+    """Refuse, before it runs, a program whose peak exceeds what ``devices`` have free.
+
+    CPU devices share the host's RAM: their peaks add up against it.
+    """
+    free, where = _free_on(devices)
+    shared = len(devices) if devices[0].platform == "cpu" else 1
+    if memory.peak * shared > free:
+        raise OutOfMemoryError(
+            f"{what} needs {_gib(memory.peak)} per device on {_count(devices)}, "
+            f"{_gib(free)} free {where}: lower batch_size or env.episode_length, "
+            "or run fewer seeds side by side (--parallel)"
+        )
+
+
+def _free_on(devices: Sequence[jax.Device]) -> tuple[int, str]:
+    """The free memory ``devices`` draw on, and where it is (host RAM for CPU devices, else each device's)."""
+    if devices[0].platform == "cpu":
+        return _host_available_bytes(), "in host RAM"
+    return min(_device_free_bytes(device) for device in devices), "per device"
+
+
+def _host_available_bytes() -> int:
+    """RAM the host can give without swapping: Linux's ``MemAvailable``, else the free pages."""
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
 def _device_free_bytes(device: jax.Device) -> int:
     stats = device.memory_stats() or {}
     return int(stats.get("bytes_limit", 0) - stats.get("bytes_in_use", 0))
+
+
+def _count(devices: Sequence[jax.Device]) -> str:
+    return f"{len(devices)} {devices[0].platform} device(s)"
 
 
 def _gib(count: int) -> str:

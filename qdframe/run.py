@@ -29,7 +29,7 @@ from .checkpoint import resume_runs, save_checkpoint
 from .devices import devices_for, place_like, shard_seeds
 from .distributed import is_writer, local
 from .map_elites import MAPElites, QDState, run_compiled
-from .memory import ProgramMemory, memory_line, seeds_that_fit
+from .memory import ProgramMemory, check_fits, memory_line, seeds_that_fit
 from .metrics_log import RunLog, metric_columns
 from .outputs import claim_output, write_results
 
@@ -162,17 +162,16 @@ def _index(tree: object, i: int) -> object:
 class Chunks:
     """A chunk program (`run_compiled` or `run_mapped`) with its options, and the memory of its executable.
 
-    Chunks run through the jitted program, compiled on the first chunk of each
-    length (and kept in the persistent compile cache where it is on). ``memory``
-    asks afterwards for the executable of a length that already ran, which JAX
-    hands back without compiling again.
+    ``memory`` compiles the program for a chunk length ahead of time (or takes
+    it from the persistent compile cache where that is on); the chunks of that
+    length then run the same executable, which JAX keeps, without compiling again.
     """
 
     def __init__(self, program, **options: int):
         self.program, self.options = program, options
 
     def memory(self, algorithm: PyTree, state: PyTree, generations: int) -> ProgramMemory:
-        """Per-device memory of the ``generations``-long chunk from ``state``, once one has run."""
+        """Per-device memory of the ``generations``-long chunk from ``state``, compiled now if not yet."""
         lowered = self.program.lower(algorithm, state, generations, **self.options)
         return ProgramMemory.of(lowered.compile().compiled)
 
@@ -223,7 +222,14 @@ def run_together(
         algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
         state = shard_seeds(stack_trees(states), len(assemblies))
         chunks = Chunks(run_mapped, devices=devices_for(len(assemblies)))
-    said_memory = not (progress and is_writer())
+    if done < first.generations:  # the first chunk's program, compiled here (its run reuses it), must fit
+        chunk = min(first.log_every, first.generations - done)
+        mine = jax.tree.leaves(state)[0].sharding.addressable_devices  # whose memory this process uses
+        devices = sorted(mine, key=lambda device: device.id)
+        memory, what = chunks.memory(algorithm, state, chunk), f"a {chunk}-generation chunk"
+        check_fits(memory, devices, what)
+        if progress and is_writer():
+            tqdm.write(memory_line(memory, devices, what))
     for log, rows in zip(logs, history, strict=True):
         log.start(columns, rows)
     label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
@@ -238,13 +244,6 @@ def run_together(
     while done < first.generations:
         chunk = min(first.log_every, first.generations - done)
         state, metrics = chunks(algorithm, state, chunk)
-        if not said_memory:  # after the first chunk, whose executable is then at hand
-            mine = jax.tree.leaves(state)[0].sharding.addressable_devices  # whose memory this process uses
-            devices = sorted(mine, key=lambda device: device.id)
-            tqdm.write(
-                memory_line(chunks.memory(algorithm, state, chunk), devices, f"a {chunk}-generation chunk")
-            )
-            said_memory = True
         metrics = {
             name: np.asarray(value).reshape(len(experiments), chunk) for name, value in local(metrics).items()
         }

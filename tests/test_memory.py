@@ -1,4 +1,4 @@
-"""Memory: a run says its compiled chunk's peak per device beside the free memory."""
+"""Memory: a run says its compiled chunk's peak per device beside the free memory, and refuses a misfit."""
 
 import jax
 
@@ -22,3 +22,13 @@ def test_a_run_prints_its_chunks_memory(tmp_path, capsys):
     assert main(["run", "pointmaze-custom", *overrides, "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "memory: " in out and "per device on 1 cpu device(s) for a 2-generation chunk" in out
+
+
+def test_a_chunk_that_does_not_fit_is_refused_before_it_runs(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("qdframe.memory._host_available_bytes", lambda: 2**20)
+    overrides = [argument for value in [*SMALL, "archive.samples=1000"] for argument in ("--set", value)]
+    assert main(["run", "pointmaze-custom", *overrides, "--out", str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert "a 2-generation chunk needs" in error and "0.00 GiB free in host RAM" in error
+    assert "lower batch_size" in error
+    assert not (tmp_path / "metrics.csv").exists()  # refused before the first generation ran
