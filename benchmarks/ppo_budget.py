@@ -39,6 +39,12 @@ PRESETS = {
 }
 
 
+COMMIT = subprocess.run(
+    ["git", "describe", "--always", "--dirty"], capture_output=True, text=True, check=False
+).stdout.strip()
+"""The commit whose code this process runs (read when it starts; a later checkout does not change it)."""
+
+
 def measure(name: str, seed: int, generations: int, out: Path) -> dict:
     """Run preset ``name`` for ``seed`` on the budget of ``generations`` and return its record."""
     raw = load_raw(name) | {"generations": generations, "seed": seed}
@@ -57,9 +63,7 @@ def measure(name: str, seed: int, generations: int, out: Path) -> dict:
         "load_before": load_before,
         "load_after": os.getloadavg()[0],
         "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "commit": subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
-        ).stdout.strip(),
+        "commit": COMMIT,
     }
 
 

@@ -21,6 +21,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .distributed import DistributedError
 from .map_elites import POPULATION
 
+SEED = "seed"
+"""The mesh axis seeds run side by side are split along (`seed_mesh`)."""
+
 CPU_DEVICES_FLAG = "--xla_force_host_platform_device_count"
 Tree = TypeVar("Tree")
 
@@ -36,23 +39,37 @@ def expose_cpu_cores(count: int | None = None) -> None:
         os.environ["XLA_FLAGS"] = f"{flags} {CPU_DEVICES_FLAG}={count or os.cpu_count() or 1}".strip()
 
 
-def devices_for(seeds: int) -> int:
-    """How many devices ``seeds`` seeds are split over: the most that divide them evenly."""
-    available = len(jax.local_devices())
+def devices_for(seeds: int, population: int = 1) -> int:
+    """How many groups of ``population`` devices ``seeds`` seeds are split over: the most that divide them.
+
+    ``population`` is the devices each seed's batch is split over (``algorithm.devices``).
+    """
+    available = len(jax.local_devices()) // population
     return max(d for d in range(1, min(available, seeds) + 1) if seeds % d == 0)
 
 
-def shard_seeds(tree: Tree, seeds: int) -> Tree:
+def seed_mesh(groups: int, population: int) -> Mesh:
+    """The first ``groups x population`` local devices as a grid, a row of `POPULATION` devices per group.
+
+    Seeds are split along `SEED` (the rows); each seed's batch along
+    `POPULATION` (the row's devices), as ``algorithm.devices`` splits it alone.
+    """
+    grid = np.asarray(jax.local_devices()[: groups * population]).reshape(groups, population)
+    return Mesh(grid, (SEED, POPULATION))
+
+
+def shard_seeds(tree: Tree, seeds: int, population: int = 1) -> Tree:
     """Place a seed-stacked pytree's arrays so that their leading (seed) axis is split over devices.
 
-    Over `devices_for` ``seeds`` devices; static parts stay as they are.
+    Over `devices_for` groups of ``population`` devices (`seed_mesh`), each
+    group's seeds whole on each of its devices; static parts stay as they are.
     """
-    parts = devices_for(seeds)
-    if parts == 1:
+    groups = devices_for(seeds, population)
+    if groups * population == 1:
         return tree
-    mesh = Mesh(np.asarray(jax.local_devices()[:parts]), ("seed",))
     arrays, static = eqx.partition(tree, eqx.is_array)
-    return eqx.combine(jax.device_put(arrays, NamedSharding(mesh, PartitionSpec("seed"))), static)
+    sharding = NamedSharding(seed_mesh(groups, population), PartitionSpec(SEED))
+    return eqx.combine(jax.device_put(arrays, sharding), static)
 
 
 class DeviceCountError(ValueError):
@@ -118,7 +135,7 @@ def _place(leaf: jax.Array, sharding: jax.sharding.Sharding) -> jax.Array:
     devices, and compare any other array across the processes first. The parts
     go in the order of the sharding's devices, which random keys need.
     """
-    if leaf.sharding == sharding:
+    if isinstance(leaf, jax.core.Tracer) or leaf.sharding == sharding:  # a traced build: nothing to place
         return leaf
     parts = sharding.addressable_devices_indices_map(leaf.shape).items()
     return jax.make_array_from_single_device_arrays(

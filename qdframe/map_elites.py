@@ -9,6 +9,8 @@ generations inside one compiled call and returns every generation's metrics.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -17,7 +19,17 @@ from jaxtyping import Array, Float, Int, PyTree
 
 from .protocols import Archive, Descriptor, Emitter, Scorer
 from .replay import ReplayBuffer
-from .types import Descriptors, Evaluation, Fitness, Genotypes, Key, Rollout, policy_keys, population_size
+from .types import (
+    Descriptors,
+    Evaluation,
+    Fitness,
+    Genotypes,
+    Key,
+    Keys,
+    Rollout,
+    policy_keys,
+    population_size,
+)
 
 POPULATION = "population"
 """The mesh axis a batch of offspring is split along (`MAPElites.mesh`)."""
@@ -109,7 +121,7 @@ class MAPElites(eqx.Module):
     def score(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Rollout, PyTree]:
         """Fitness, rollout and the descriptor's ``features`` of ``genotypes``, one key per policy."""
 
-        def share(genotypes: Genotypes, keys: jax.Array) -> tuple[Fitness, Rollout, PyTree]:
+        def share(genotypes: Genotypes, keys: Keys) -> tuple[Fitness, Rollout, PyTree]:
             fitness, rollout = self.scorer(genotypes, keys=keys)
             return fitness, rollout, self.descriptor.features(rollout)
 
@@ -118,7 +130,7 @@ class MAPElites(eqx.Module):
     def describe(self, descriptor_state: PyTree, rollout: Rollout, *, key: Key) -> Descriptors:
         """Descriptors of a scored batch's ``rollout``, one key per policy."""
 
-        def share(rollout: Rollout, keys: jax.Array, state: PyTree) -> Descriptors:
+        def share(rollout: Rollout, keys: Keys, state: PyTree) -> Descriptors:
             return self.descriptor(state, rollout, keys=keys)
 
         keys = policy_keys(key, rollout.policies)
@@ -128,11 +140,16 @@ class MAPElites(eqx.Module):
         """``share`` as it runs here: alone, or on each device of ``mesh`` for its part of the batch.
 
         The arguments are split along their leading (policy) axis, but for the
-        last ``replicated`` ones, which every device sees whole.
+        last ``replicated`` ones, which every device sees whole. Inside
+        `run_mapped`'s grid (seeds side by side, each over its row of devices),
+        every device is already running its own program: it takes its part by
+        its index along `POPULATION` and gathers the row's parts back.
         """
         if self.mesh is None:
             return share
         split, whole = PartitionSpec(POPULATION), PartitionSpec()
+        if POPULATION in jax.sharding.get_abstract_mesh().manual_axes:
+            return functools.partial(_on_this_device, share, replicated)
 
         def sharded(*arguments):
             specs = tuple(split if i < len(arguments) - replicated else whole for i in range(len(arguments)))
@@ -147,6 +164,8 @@ class MAPElites(eqx.Module):
         """``tree`` with every replay buffer's rows split over ``mesh`` (where they split evenly)."""
         if self.mesh is None:
             return tree
+        if POPULATION in jax.sharding.get_abstract_mesh().manual_axes:
+            return tree  # inside `run_mapped`'s grid each device keeps its seed's whole buffer
         rows = NamedSharding(self.mesh, PartitionSpec(POPULATION))
 
         def split(node: PyTree) -> PyTree:
@@ -179,6 +198,23 @@ class MAPElites(eqx.Module):
     ) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
         """``generations`` generations in one ``lax.scan``; metrics stacked per generation."""
         return jax.lax.scan(lambda s, _: self.step(s), state, length=generations)
+
+
+def _on_this_device(share, replicated: int, *arguments):
+    """``share`` on this device's part of the arguments (all but the last ``replicated``), gathered whole.
+
+    For a program already split along `POPULATION` by hand: the part is the
+    device's index along that axis; the gather puts the parts back in order.
+    """
+    index, parts = jax.lax.axis_index(POPULATION), jax.lax.axis_size(POPULATION)
+
+    def mine(leaf: jax.Array) -> jax.Array:
+        size = leaf.shape[0] // parts
+        return jax.lax.dynamic_slice_in_dim(leaf, index * size, size)
+
+    split = len(arguments) - replicated
+    outputs = share(*jax.tree.map(mine, arguments[:split]), *arguments[split:])
+    return jax.tree.map(lambda leaf: jax.lax.all_gather(leaf, POPULATION, tiled=True), outputs)
 
 
 run_compiled = eqx.filter_jit(MAPElites.run, donate="all-except-first")

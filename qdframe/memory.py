@@ -98,7 +98,7 @@ def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) 
         raise OutOfMemoryError(
             f"{what} needs {_gib(memory.peak)} per device on {_count(devices)}, "
             f"{_gib(free)} free {where}: lower batch_size or env.episode_length, "
-            "or run fewer seeds side by side (--parallel)"
+            "or run fewer seeds side by side (--parallel-seeds)"
         )
 
 

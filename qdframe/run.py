@@ -21,12 +21,12 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, PartitionSpec
+from jax.sharding import PartitionSpec
 from jaxtyping import Array, Int, PyTree
 from tqdm.auto import tqdm
 
 from .checkpoint import resume_runs, save_checkpoint
-from .devices import devices_for, place_like, shard_seeds
+from .devices import SEED, devices_for, place_like, seed_mesh, shard_seeds
 from .distributed import is_writer, local
 from .map_elites import MAPElites, QDState, run_compiled
 from .memory import ProgramMemory, check_fits, memory_line, seeds_that_fit
@@ -79,22 +79,25 @@ def run_seeds(
     resume: bool = False,
     overwrite: bool = False,
 ) -> list[RunResult]:
-    """``experiment`` once per seed, ``parallel`` seeds at a time as one vmapped program.
+    """``experiment`` once per seed, ``parallel`` seeds at a time as one program (`run_mapped`).
 
     Each seed writes to ``output_dir/seed<k>``. ``parallel`` defaults to as many
     seeds as `seeds_that_fit` in memory, rounded down to a multiple of the
-    device count so that every batch splits evenly over the devices; it is 1
-    where each seed's population takes several devices (``algorithm.devices``).
-    All batches share one built env.
+    device groups so that every group gets as many seeds: a group is one device,
+    or the ``algorithm.devices`` that each seed's batch is split over. A
+    population over several processes takes every device, so its seeds run one
+    after another. All batches share one built env.
     """
     env = experiment.env.build()
     copies = [experiment.for_seed(seed) for seed in seeds]
-    if experiment.algorithm.devices != 1:
-        parallel = 1  # each seed's batch takes the devices
+    devices = experiment.algorithm.devices
+    if jax.process_count() > 1 and devices != 1:
+        parallel = 1
     if parallel is None:
         parallel = min(seeds_that_fit(experiment, env), len(seeds))
-        devices = len(jax.local_devices())
-        parallel = max(1, parallel - parallel % devices) if parallel >= devices else parallel
+        population = len(jax.devices()) if devices == "all" else devices
+        groups = max(1, len(jax.local_devices()) // population)
+        parallel = max(1, parallel - parallel % groups) if parallel >= groups else parallel
     results: list[RunResult] = []
     for begin in range(0, len(copies), parallel):
         group = copies[begin : begin + parallel]
@@ -120,13 +123,15 @@ def run_vmapped(algorithms: MAPElites, states: QDState, generations: int):
 
 @eqx.filter_jit(donate="all-except-first")
 def run_mapped(algorithms: MAPElites, states: QDState, generations: int, devices: int = 1):
-    """`MAPElites.run` for each seed of a leading seed axis in turn, ``devices`` devices sharing the seeds.
+    """`MAPElites.run` for each seed of a leading seed axis in turn, ``devices`` device groups sharing them.
 
     Every seed runs the very program it runs alone (`run_compiled`'s shapes), so
     its result does not depend on which seeds run beside it or on how they are
     split over devices; `run_vmapped` is faster on an accelerator but rounds a
-    seed's floats by the group's shapes, which MAP-Elites amplifies. Over several
-    devices, each runs its own block of seeds (``jax.shard_map``, no communication).
+    seed's floats by the group's shapes, which MAP-Elites amplifies. Each group
+    runs its own block of seeds (``jax.shard_map`` along `SEED`, no communication);
+    a group is one device, or the devices a seed's batch is split over
+    (``algorithm.devices``): the rows of a `seed_mesh`.
     """
     arrays, static = eqx.partition((algorithms, states), eqx.is_array)
     static_state = eqx.filter(states, eqx.is_array, inverse=True)
@@ -139,10 +144,12 @@ def run_mapped(algorithms: MAPElites, states: QDState, generations: int, devices
     def block(seeds: PyTree) -> tuple[PyTree, dict]:
         return jax.lax.map(one, seeds)
 
-    if devices > 1:
-        mesh = Mesh(np.asarray(jax.local_devices()[:devices]), ("seed",))
-        seeds = PartitionSpec("seed")
-        # No collectives: each device's seeds never meet another's, so the replication checks are moot.
+    population = 1 if algorithms.mesh is None else algorithms.mesh.size
+    if devices * population > 1:
+        seeds = PartitionSpec(SEED)
+        # Every device its own program (both axes manual); seeds of different rows never meet,
+        # and a row's devices only gather their parts of a batch, so the replication checks are moot.
+        mesh = seed_mesh(devices, population)
         block = jax.shard_map(block, mesh=mesh, in_specs=seeds, out_specs=seeds, check_vma=False)
     final, metrics = block(arrays)
     return eqx.combine(final, static_state), metrics
@@ -219,9 +226,12 @@ def run_together(
         state = place_like(states[0], assemblies[0].state)  # a checkpoint's arrays come back on the host
         chunks = Chunks(run_compiled)
     else:
-        algorithm = shard_seeds(stack_trees([assembly.algorithm for assembly in assemblies]), len(assemblies))
-        state = shard_seeds(stack_trees(states), len(assemblies))
-        chunks = Chunks(run_mapped, devices=devices_for(len(assemblies)))
+        mesh = assemblies[0].algorithm.mesh
+        population = 1 if mesh is None else mesh.size
+        algorithm = stack_trees([assembly.algorithm for assembly in assemblies])
+        algorithm = shard_seeds(algorithm, len(assemblies), population)
+        state = shard_seeds(stack_trees(states), len(assemblies), population)
+        chunks = Chunks(run_mapped, devices=devices_for(len(assemblies), population))
     if done < first.generations:  # the first chunk's program, compiled here (its run reuses it), must fit
         chunk = min(first.log_every, first.generations - done)
         mine = jax.tree.leaves(state)[0].sharding.addressable_devices  # whose memory this process uses

@@ -3,7 +3,8 @@
 Each device scores and describes its share of a batch; every policy's
 randomness is its own key's, so with 1, 2 or 8 devices iso-line MAP-Elites
 keeps bit-identical archives, and PGA-ME (whose critic trains on the whole
-batch) the same archive up to float rounding. The test session has 2 CPU
+batch) the same archive up to float rounding; seeds side by side, each over
+its row of devices, keep each seed's own archive. The test session has 2 CPU
 devices; 8 are forced in a subprocess.
 """
 
@@ -19,8 +20,10 @@ import pytest
 from jax.sharding import NamedSharding, PartitionSpec
 
 from qdframe import Experiment
+from qdframe.devices import shard_seeds
 from qdframe.map_elites import run_compiled
 from qdframe.replay import ReplayBuffer
+from qdframe.run import run_mapped, stack_trees
 
 ISO_LINE = {
     "env": {"name": "point-maze", "episode_length": 40},
@@ -55,8 +58,7 @@ def final_archive(config: dict, devices: int) -> dict[str, np.ndarray]:
     experiment = Experiment.model_validate(config | {"algorithm": {"name": "map-elites", "devices": devices}})
     archive = experiment.run(progress=False).state.archive
     assert np.isfinite(np.asarray(archive.fitness)).sum() > 1  # elites were kept
-    paths = jax.tree_util.tree_leaves_with_path(archive)
-    return {jax.tree_util.keystr(path): np.asarray(leaf) for path, leaf in paths}
+    return archive_arrays(archive)
 
 
 def test_iso_line_archives_are_bit_identical_on_one_and_two_devices():
@@ -65,13 +67,34 @@ def test_iso_line_archives_are_bit_identical_on_one_and_two_devices():
         np.testing.assert_array_equal(one[name], two[name], err_msg=name)
 
 
+def seeds_side_by_side(config: dict, seeds: list[int], devices: int) -> list[dict[str, np.ndarray]]:
+    """Each seed's final archive arrays, the seeds run side by side, each batch over ``devices`` devices."""
+    experiment = Experiment.model_validate(config | {"algorithm": {"name": "map-elites", "devices": devices}})
+    results = experiment.run_seeds(seeds, progress=False)
+    return [archive_arrays(result.state.archive) for result in results]
+
+
+def archive_arrays(archive) -> dict[str, np.ndarray]:
+    """``archive``'s arrays by their path in the pytree."""
+    paths = jax.tree_util.tree_leaves_with_path(archive)
+    return {jax.tree_util.keystr(path): np.asarray(leaf) for path, leaf in paths}
+
+
+def same(one: dict[str, np.ndarray], other: dict[str, np.ndarray]) -> bool:
+    """Whether two archives' arrays are equal bit for bit."""
+    return all(np.array_equal(one[name], other[name]) for name in one)
+
+
 @pytest.mark.slow
 def test_iso_line_archives_are_bit_identical_on_one_two_and_eight_devices():
+    """Also 4 seeds side by side, each batch over 2 of the 8 devices (a 4 x 2 grid), each as alone."""
     script = """
-import json, numpy as np
-from test_population_devices import ISO_LINE, final_archive
+import json
+from test_population_devices import ISO_LINE, final_archive, same, seeds_side_by_side
 runs = {n: final_archive(ISO_LINE, n) for n in (1, 2, 8)}
-print(json.dumps({n: all(np.array_equal(runs[1][k], run[k]) for k in run) for n, run in runs.items()}))
+alone = [final_archive(ISO_LINE | {"seed": seed}, 1) for seed in range(4)]
+grid = seeds_side_by_side(ISO_LINE, [0, 1, 2, 3], devices=2)
+print(json.dumps({n: same(runs[1], run) for n, run in runs.items()} | {"grid": list(map(same, alone, grid))}))
 """
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=8"
     done = subprocess.run(
@@ -83,7 +106,21 @@ print(json.dumps({n: all(np.array_equal(runs[1][k], run[k]) for k in run) for n,
         env=os.environ | {"XLA_FLAGS": flags},
         check=True,
     )
-    assert json.loads(done.stdout.splitlines()[-1]) == {"1": True, "2": True, "8": True}
+    assert json.loads(done.stdout.splitlines()[-1]) == {"1": True, "2": True, "8": True, "grid": [True] * 4}
+
+
+def test_seeds_side_by_side_each_over_both_devices_compute_each_seeds_own_run():
+    """A seed axis and a population axis on one grid (1 x 2 here): each device takes its part by its index."""
+    grid = seeds_side_by_side(ISO_LINE, [0, 1], devices=2)
+    for seed, archive in zip((0, 1), grid, strict=True):
+        assert same(final_archive(ISO_LINE | {"seed": seed}, 1), archive), seed
+    assert not same(*grid)
+    experiment = Experiment.model_validate(ISO_LINE | {"algorithm": {"name": "map-elites", "devices": 2}})
+    assemblies = [experiment.for_seed(seed).build() for seed in (0, 1)]
+    algorithms = stack_trees([assembly.algorithm for assembly in assemblies])
+    states = stack_trees([assembly.state for assembly in assemblies])
+    program = run_mapped.lower(algorithms, shard_seeds(states, 2, 2), 2, devices=1).as_text()
+    assert program.count("all_gather") >= 2  # the scored and the described parts of each batch
 
 
 @pytest.mark.slow
