@@ -95,8 +95,9 @@ def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) 
     free, where = _free_on(devices)
     shared = len(devices) if devices[0].platform == "cpu" else 1
     if memory.peak * shared > free:
+        total = f" ({_gib(memory.peak * shared)} in all)" if shared > 1 else ""
         raise OutOfMemoryError(
-            f"{what} needs {_gib(memory.peak)} per device on {_count(devices)}, "
+            f"{what} needs {_gib(memory.peak)} per device on {_count(devices)}{total}, "
             f"{_gib(free)} free {where}: lower batch_size or env.episode_length, "
             "or run fewer seeds side by side (--parallel-seeds)"
         )
