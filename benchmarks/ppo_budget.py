@@ -7,12 +7,13 @@ PPO preset on that budget, ``(1 + generations) x batch x episode`` transitions
 prints each run's best fitness, wall time (compiling included) and the load
 average around it, then the mean over seeds and each seed's PPO/PGA-ME ratio.
 
-Each finished run is appended to ``--out``/results.jsonl and skipped when the
-benchmark is started again with the same task and budget, so a measurement that
-takes longer than one sitting goes on pair by pair; killing it loses only the
-run in progress. Runs write their directories under ``--out``.
+Each finished run is appended to ``--results`` (committed with the project) and
+skipped when the benchmark is started again with the same task and budget, so a
+measurement that takes longer than one sitting goes on pair by pair, on this
+machine or a fresh one; killing it loses only the run in progress. Runs write
+their directories under ``--out``.
 
-    python benchmarks/ppo_budget.py --generations 1000 --seeds 0 1 2
+    python benchmarks/ppo_budget.py --generations 1000 --seeds 0 1 2   # docs/benchmarks.md has the figures
     python benchmarks/ppo_budget.py --task walker2d --generations 100
 """
 
@@ -73,9 +74,10 @@ def main() -> None:
     parser.add_argument("--generations", type=int, default=100)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--out", type=Path, default=Path("runs/ppo-budget"))
+    parser.add_argument("--results", type=Path, default=Path("docs/results/ppo-budget.jsonl"))
     args = parser.parse_args()
     expose_cpu_cores(1)  # one device, as a lone QD seed and PPO's default both use
-    log = args.out / "results.jsonl"
+    log = args.results
     log.parent.mkdir(parents=True, exist_ok=True)
     records = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
     done = {(r["preset"], r["seed"], r["generations"]): r for r in records}
