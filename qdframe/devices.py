@@ -84,6 +84,11 @@ def check_batch_splits(batch_size: int, devices: int) -> None:
         )
 
 
+def device_count(devices: int | str) -> int:
+    """``algorithm.devices`` as a count: ``"all"`` is every device of every process."""
+    return len(jax.devices()) if devices == "all" else int(devices)
+
+
 def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
     """The mesh that splits each generation's ``batch_size`` offspring over ``devices`` devices.
 
@@ -92,7 +97,7 @@ def population_mesh(devices: int | str, batch_size: int) -> Mesh | None:
     run over several processes takes them all, so that each process has its part.
     """
     available = jax.devices()
-    count = len(available) if devices == "all" else int(devices)
+    count = device_count(devices)
     if jax.process_count() > 1 and count != len(available):
         raise DistributedError(
             f"algorithm.devices: a run over {jax.process_count()} processes takes all their "

@@ -62,6 +62,11 @@ class MAPElites(eqx.Module):
     fitness_offset: float = eqx.field(static=True)
     mesh: Mesh | None = eqx.field(static=True, default=None)
 
+    @property
+    def devices(self) -> int:
+        """Devices each generation's batch is split over (the size of ``mesh``, or 1)."""
+        return 1 if self.mesh is None else self.mesh.size
+
     def init(self, archive: Archive, genotypes: Genotypes, *, key: Key) -> QDState:
         """Score an initial population, train the descriptor on it, describe and insert it.
 
@@ -148,7 +153,7 @@ class MAPElites(eqx.Module):
         if self.mesh is None:
             return share
         split, whole = PartitionSpec(POPULATION), PartitionSpec()
-        if POPULATION in jax.sharding.get_abstract_mesh().manual_axes:
+        if _inside_grid():
             return functools.partial(_on_this_device, share, replicated)
 
         def sharded(*arguments):
@@ -164,12 +169,12 @@ class MAPElites(eqx.Module):
         """``tree`` with every replay buffer's rows split over ``mesh`` (where they split evenly)."""
         if self.mesh is None:
             return tree
-        if POPULATION in jax.sharding.get_abstract_mesh().manual_axes:
-            return tree  # inside `run_mapped`'s grid each device keeps its seed's whole buffer
+        if _inside_grid():
+            return tree  # each device of the row keeps its seed's whole buffer
         rows = NamedSharding(self.mesh, PartitionSpec(POPULATION))
 
         def split(node: PyTree) -> PyTree:
-            if not isinstance(node, ReplayBuffer) or node.capacity % self.mesh.size:
+            if not isinstance(node, ReplayBuffer) or node.capacity % self.devices:
                 return node
             data = jax.tree.map(lambda leaf: jax.lax.with_sharding_constraint(leaf, rows), node.data)
             return eqx.tree_at(lambda buffer: buffer.data, node, data)
@@ -198,6 +203,11 @@ class MAPElites(eqx.Module):
     ) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
         """``generations`` generations in one ``lax.scan``; metrics stacked per generation."""
         return jax.lax.scan(lambda s, _: self.step(s), state, length=generations)
+
+
+def _inside_grid() -> bool:
+    """Whether this is traced inside `run_mapped`'s grid, where every device already runs its own part."""
+    return POPULATION in jax.sharding.get_abstract_mesh().manual_axes
 
 
 def _on_this_device(share, replicated: int, *arguments):

@@ -26,7 +26,7 @@ from jaxtyping import Array, Int, PyTree
 from tqdm.auto import tqdm
 
 from .checkpoint import resume_runs, save_checkpoint
-from .devices import SEED, devices_for, place_like, seed_mesh, shard_seeds
+from .devices import SEED, device_count, devices_for, place_like, seed_mesh, shard_seeds
 from .distributed import is_writer, local
 from .map_elites import MAPElites, QDState, run_compiled
 from .memory import ProgramMemory, check_fits, memory_line, seeds_that_fit
@@ -95,8 +95,7 @@ def run_seeds(
         parallel = 1
     if parallel is None:
         parallel = min(seeds_that_fit(experiment, env), len(seeds))
-        population = len(jax.devices()) if devices == "all" else devices
-        groups = max(1, len(jax.local_devices()) // population)
+        groups = max(1, len(jax.local_devices()) // device_count(devices))
         parallel = max(1, parallel - parallel % groups) if parallel >= groups else parallel
     results: list[RunResult] = []
     for begin in range(0, len(copies), parallel):
@@ -144,7 +143,7 @@ def run_mapped(algorithms: MAPElites, states: QDState, generations: int, devices
     def block(seeds: PyTree) -> tuple[PyTree, dict]:
         return jax.lax.map(one, seeds)
 
-    population = 1 if algorithms.mesh is None else algorithms.mesh.size
+    population = algorithms.devices
     if devices * population > 1:
         seeds = PartitionSpec(SEED)
         # Every device its own program (both axes manual); seeds of different rows never meet,
@@ -226,8 +225,7 @@ def run_together(
         state = place_like(states[0], assemblies[0].state)  # a checkpoint's arrays come back on the host
         chunks = Chunks(run_compiled)
     else:
-        mesh = assemblies[0].algorithm.mesh
-        population = 1 if mesh is None else mesh.size
+        population = assemblies[0].algorithm.devices
         algorithm = stack_trees([assembly.algorithm for assembly in assemblies])
         algorithm = shard_seeds(algorithm, len(assemblies), population)
         state = shard_seeds(stack_trees(states), len(assemblies), population)
