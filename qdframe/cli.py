@@ -283,7 +283,7 @@ def command_report(arguments: argparse.Namespace) -> int:
     except ReportError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(f"{len(runs)} runs of {len(study.methods)} methods on {len(study.tasks)} tasks")
+    print(study.size())
     print(f"report in {written}")
     return 0
 

@@ -301,6 +301,17 @@ class Study:
         """Whether ``run``'s best fitness reached its task's solved threshold."""
         return run.best_fitness >= self.tasks[run.task].solved_threshold
 
+    def size(self) -> str:
+        """How many runs, methods and tasks, in words: ``73 runs of 8 methods on 1 task``."""
+
+        def counted(number: int, noun: str) -> str:
+            return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
+
+        return (
+            f"{counted(len(self.runs), 'run')} of {counted(len(self.methods), 'method')}"
+            f" on {counted(len(self.tasks), 'task')}"
+        )
+
 
 def _minus(ours: Cell, theirs: Cell) -> Cell:
     """``ours - theirs`` where both are numbers (n/a otherwise)."""
@@ -684,7 +695,7 @@ def write_report(study: Study, out: Path, *, paper: bool = False, command: str |
     made = f", made by `{command}`" if command else ""
     lines = ["# qdframe report", ""]
     lines += [
-        f"{len(study.runs)} runs of {len(study.methods)} methods on {len(study.tasks)} tasks{made}.",
+        f"{study.size()}{made}.",
         "",
     ]
     if paper:

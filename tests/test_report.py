@@ -251,7 +251,7 @@ def test_the_paper_beside_each_table_with_the_difference(study):
 def test_the_command_writes_a_report_and_refuses_a_directory_without_runs(root, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["report", str(root / "study"), str(root / "ppo"), "--out", str(out), "--paper"]) == 0
-    assert "8 runs of 4 methods on 1 tasks" in capsys.readouterr().out
+    assert "8 runs of 4 methods on 1 task\n" in capsys.readouterr().out
     text = (out / "report.md").read_text()
     assert "--paper" in text and "point-maze (paper)" in text
     (tmp_path / "empty").mkdir()
