@@ -59,8 +59,9 @@ class FinishedRun:
     ``env`` and ``scorer`` are built from the experiment as the run built them,
     to replay elites with. ``metrics`` holds the columns of ``metrics.csv`` (empty
     cells NaN). ``archive`` is ``None`` for an algorithm that keeps no archive
-    (PPO): such a run's trained parameters are in ``policy.npz`` and its best
-    policy's path in ``arena.png``, but it has no elites to replay.
+    (PPO): such a run's trained parameters are in ``policy.npz``, its best
+    evaluation's in ``best-policy.npz`` and that policy's path in ``arena.png``,
+    but it has no elites to replay.
     """
 
     directory: Path

@@ -31,6 +31,7 @@ RUN_FILES = (
     "metrics.csv",
     "archive.npz",
     "policy.npz",
+    "best-policy.npz",
     "progress.png",
     "arena.png",
     "archive.png",

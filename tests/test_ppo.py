@@ -138,6 +138,34 @@ def test_ppo_on_point_maze_from_the_command_line_improves_on_its_first_evaluatio
     assert int(rows[-1]["transitions"]) == plan_budget(3, 128, 200, 128 * 8 * 20).total
 
 
+@pytest.mark.slow
+def test_the_best_policy_file_scores_the_best_fitness_of_the_run(tmp_path):
+    """``best-policy.npz`` holds the parameters whose evaluation is the run's ``max_fitness``."""
+    from brax.training.acme import running_statistics
+    from brax.training.agents.ppo import networks
+
+    from qdframe.algorithms.ppo import BraxPolicy, _score
+    from qdframe.archive_io import load_tree
+    from qdframe.outputs import run_scorer
+
+    raw = load_raw("pointmaze-ppo") | {"generations": 4, "batch_size": 8, "output_dir": str(tmp_path)}
+    raw["env"] = raw["env"] | {"episode_length": 30}
+    raw["algorithm"] = raw["algorithm"] | TINY_PPO
+    experiment = Experiment.model_validate(raw)
+    result = experiment.run(progress=False)
+    best, _ = load_tree(tmp_path / "best-policy.npz", result.state)
+    env = experiment.env.build()
+    ppo = networks.make_ppo_networks(
+        env.observation_size,
+        env.action_size,
+        preprocess_observations_fn=running_statistics.normalize,
+        policy_hidden_layer_sizes=experiment.algorithm.policy_hidden,
+        value_hidden_layer_sizes=experiment.algorithm.value_hidden,
+    )
+    fitness = _score(run_scorer(experiment, env), BraxPolicy(best, networks.make_inference_fn(ppo)))[0]
+    np.testing.assert_allclose(fitness, [result.metrics["max_fitness"][-1]], rtol=1e-6)
+
+
 def test_ppo_refuses_to_resume():
     experiment = Experiment.model_validate(load_raw("pointmaze-ppo"))
     with pytest.raises(ValueError, match="no checkpoints"):

@@ -248,12 +248,14 @@ def _score(scorer: Scorer, policy: BraxPolicy) -> tuple[Fitness, Rollout]:
 def _write_results(
     out: Path, env: Env, scorer: Scorer, best: BraxPolicy, params: PyTree, history: dict
 ) -> None:
-    """``policy.npz`` (final parameters), ``progress.png``, and ``arena.png`` with the best policy's path."""
+    """``policy.npz`` (final parameters), ``best-policy.npz`` (the best evaluation's), ``progress.png``,
+    and ``arena.png`` with the best policy's path."""
     from ..archive_io import save_tree
     from ..outputs import episode_path, has_arena
     from ..plots import plot_arena, plot_progress
 
     save_tree(out / "policy.npz", params)
+    save_tree(out / "best-policy.npz", best.params)
     plot_progress(history, env.solved_threshold, out / "progress.png")
     if has_arena(env):
         path = episode_path(_score(scorer, best)[1])
