@@ -13,8 +13,9 @@
 # together), 71 minutes for the two, about 1.3 times one process's throughput. The budget stays at 1800
 # generations although the QD part alone would fit 3600 in 90 minutes: PPO trains on the QD runs' transition
 # budget, and its 3 seeds, the fewest the plan allows, already take about 2 hours at 1800 against the 30
-# minutes planned, so 3600 would make that about 4 hours. The study resumes where it stopped (QD runs from their checkpoints; an unfinished PPO run starts
-# over). Results: docs/results/pointmaze-cpu and docs/reproducing.md.
+# minutes planned, so 3600 would make that about 4 hours. The study resumes where it stopped (QD runs from
+# their checkpoints; an unfinished PPO run starts over). Results: docs/results/pointmaze-cpu and
+# docs/reproducing.md.
 name: pointmaze-cpu
 output_dir: runs/studies/pointmaze-cpu
 seeds: 0-9

@@ -155,13 +155,9 @@ def test_the_best_policy_file_scores_the_best_fitness_of_the_run(tmp_path):
     result = experiment.run(progress=False)
     best, _ = load_tree(tmp_path / "best-policy.npz", result.state)
     env = experiment.env.build()
-    ppo = networks.make_ppo_networks(
-        env.observation_size,
-        env.action_size,
-        preprocess_observations_fn=running_statistics.normalize,
-        policy_hidden_layer_sizes=experiment.algorithm.policy_hidden,
-        value_hidden_layer_sizes=experiment.algorithm.value_hidden,
-    )
+    factory = experiment.algorithm.network_factory()
+    normalize = running_statistics.normalize
+    ppo = factory(env.observation_size, env.action_size, preprocess_observations_fn=normalize)
     fitness = _score(run_scorer(experiment, env), BraxPolicy(best, networks.make_inference_fn(ppo)))[0]
     np.testing.assert_allclose(fitness, [result.metrics["max_fitness"][-1]], rtol=1e-6)
 

@@ -132,6 +132,16 @@ class PPOConfig(AlgorithmConfig):
             )
         return self
 
+    def network_factory(self) -> Callable:
+        """Brax's ``make_ppo_networks`` with this config's layer sizes, as ``train`` builds its networks."""
+        from brax.training.agents.ppo import networks
+
+        return functools.partial(
+            networks.make_ppo_networks,
+            policy_hidden_layer_sizes=self.policy_hidden,
+            value_hidden_layer_sizes=self.value_hidden,
+        )
+
     @property
     def per_step(self) -> int:
         """Transitions of one training step."""
@@ -161,7 +171,7 @@ class PPOConfig(AlgorithmConfig):
         ]
 
     def _run(self, experiment: Experiment, env: Env, *, progress: bool, overwrite: bool) -> RunResult:
-        from brax.training.agents.ppo import networks, train
+        from brax.training.agents.ppo import train
 
         from ..metrics_log import METRIC_COLUMNS, RunLog
         from ..outputs import claim_output, run_scorer
@@ -214,11 +224,7 @@ class PPOConfig(AlgorithmConfig):
                 discounting=self.discounting,
                 reward_scaling=self.reward_scaling,
                 normalize_observations=self.normalize_observations,
-                network_factory=functools.partial(
-                    networks.make_ppo_networks,
-                    policy_hidden_layer_sizes=self.policy_hidden,
-                    value_hidden_layer_sizes=self.value_hidden,
-                ),
+                network_factory=self.network_factory(),
                 seed=experiment.seed,
                 num_evals=budget.evaluations + 1,
                 run_evals=False,
