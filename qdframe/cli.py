@@ -42,8 +42,13 @@ def preset_names() -> list[str]:
     )
 
 
-def load_raw(config: str) -> dict[str, Any]:
-    """The unvalidated dict of a YAML/JSON file path or of a preset name."""
+def load_raw(config: str, *, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The unvalidated dict of a YAML/JSON file path or of a preset name, its ``base`` merged in.
+
+    A config may name a ``base`` (a preset, or a file relative to the config's
+    own folder): the base's dict with this config's sections merged into it
+    (`merge_sections`), so that a variant of a preset says only what it changes.
+    """
     path = Path(config)
     if path.is_file():
         text = path.read_text()
@@ -58,7 +63,34 @@ def load_raw(config: str) -> dict[str, Any]:
         raise SystemExit(
             f"error: {config} must hold a mapping of Experiment fields, got {type(raw).__name__}"
         )
-    return raw
+    base = raw.pop("base", None)
+    if base is None:
+        return raw
+    if not isinstance(base, str):
+        raise SystemExit(f"error: {config}: base must name a preset or a file, got {base!r}")
+    if path.is_file() and (path.parent / base).is_file():
+        base = str(path.parent / base)
+    if base in (*_seen, config):
+        raise SystemExit(f"error: {config}: its bases form a cycle: {' -> '.join((*_seen, config, base))}")
+    return merge_sections(load_raw(base, _seen=(*_seen, config)), raw)
+
+
+def merge_sections(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``changes`` merged in: sections merge key by key, other values are replaced.
+
+    A section whose ``name`` changes is replaced whole: the base's options
+    belong to the component it named.
+    """
+    merged = dict(base)
+    for key, value in changes.items():
+        old = merged.get(key)
+        same_component = (
+            isinstance(old, dict)
+            and isinstance(value, dict)
+            and value.get("name", old.get("name")) == old.get("name")
+        )
+        merged[key] = merge_sections(old, value) if same_component else value
+    return merged
 
 
 def read_yaml(text: str, source: str | Path) -> Any:

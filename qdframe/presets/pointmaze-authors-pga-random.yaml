@@ -1,0 +1,7 @@
+# pointmaze-pga-random as the paper's authors ran it: where the paper's text is silent, the values of
+# their public notebook (QDax pull request #240, examples/pgame_occupancy.ipynb): the GA half's
+# iso-line at iso 0.05 / line 0.1, a fresh random start per evaluation, 2000 generations.
+base: pointmaze-pga-random
+scorer: {random_starts: true}
+emitter: {iso_line: {iso_sigma: 0.05, line_sigma: 0.1}}
+generations: 2000

@@ -1,0 +1,32 @@
+# Point-Maze as the paper's authors ran it (issue 25): the pointmaze-authors-* presets, i.e. the paper's
+# stated sizes (batch 128, 501 bins, 1001 centroids, table 4) and, where the text is silent, their public
+# notebook's values (QDax pull request #240): iso-line at iso 0.05 / line 0.1 where pointmaze-cpu uses
+# QDax's defaults 0.005 / 0.05, QDax's LeCun-uniform policy draw, a random start per evaluation, 2000
+# generations. Beside them, to take the changes apart:
+# - occupancy-fixed-starts, custom-fixed-starts: the same with one fixed start (qdframe's default);
+# - occupancy-sizes-only, custom-sizes-only: pointmaze-cpu's runs (equinox's draw, fixed start, 1800
+#   generations) with only the iso-line sizes changed, so each differs from its pointmaze-cpu method in
+#   those two numbers alone;
+# - pga-occupancy, pga-custom: PGA-MAP-Elites at the authors' settings, 3 seeds of 1000 generations (each
+#   about 40 minutes on this 2-core CPU).
+# Run in two shards side by side (--shard 0/2 and --shard 1/2); a killed shard resumes from its
+# checkpoints. Results: docs/results/pointmaze-authors and docs/reproducing.md.
+name: pointmaze-authors
+output_dir: runs/studies/pointmaze-authors
+seeds: 0-9
+methods:
+  - {name: occupancy, config: pointmaze-authors-occupancy}
+  - {name: occupancy-fixed-starts, config: pointmaze-authors-occupancy, set: {scorer.random_starts: false}}
+  - {name: custom, config: pointmaze-authors-custom}
+  - {name: custom-fixed-starts, config: pointmaze-authors-custom, set: {scorer.random_starts: false}}
+  - {name: snapshots, config: pointmaze-authors-snapshots}
+  - {name: aurora, config: pointmaze-authors-aurora}
+  - {name: random, config: pointmaze-authors-random}
+  - name: occupancy-sizes-only
+    config: pointmaze-occupancy
+    set: {generations: 1800, emitter.iso_sigma: 0.05, emitter.line_sigma: 0.1}
+  - name: custom-sizes-only
+    config: pointmaze-custom
+    set: {generations: 1800, emitter.iso_sigma: 0.05, emitter.line_sigma: 0.1}
+  - {name: pga-occupancy, config: pointmaze-authors-pga-occupancy, set: {generations: 1000}, seeds: 0-2}
+  - {name: pga-custom, config: pointmaze-authors-pga-custom, set: {generations: 1000}, seeds: 0-2}
