@@ -30,6 +30,7 @@ SMALL_TD3 = [
     "emitter.td3.critic_hidden=[8]",
 ]
 SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for name, small in SMALL.items()}
+SMALL |= {name.replace("pointmaze-", "pointmaze-authors-"): small for name, small in SMALL.items()}
 
 
 def test_presets_cover_every_task_and_descriptor_and_validate():
@@ -41,6 +42,59 @@ def test_presets_cover_every_task_and_descriptor_and_validate():
     assert "ant-maze-nojump-smoke" in preset_names()
     for name in preset_names():
         Experiment.model_validate(load_raw(name))
+
+
+@pytest.mark.parametrize("method", ["occupancy", "custom", "snapshots", "aurora", "random"])
+@pytest.mark.parametrize("family", ["", "pga-"])
+def test_the_authors_presets_are_the_paper_presets_with_the_notebooks_values(method, family):
+    authors, paper = load_raw(f"pointmaze-authors-{family}{method}"), load_raw(f"pointmaze-{family}{method}")
+    iso_line = ("emitter", "iso_line") if family else ("emitter",)
+    changed = {
+        ("scorer", "random_starts"): True,
+        (*iso_line, "iso_sigma"): 0.05,
+        (*iso_line, "line_sigma"): 0.1,
+        ("policy", "init"): "lecun-uniform",
+        ("generations",): 2000,
+    }
+    for path, value in changed.items():
+        node = authors
+        for part in path:
+            node = node[part]
+        assert node == value, path
+    # everything else, the paper's stated sizes included, is the paper preset's
+    for section, options in paper.items():
+        if isinstance(options, dict) and section != "emitter":
+            assert authors[section] | options == authors[section], section
+        elif section not in ("emitter", "generations"):
+            assert authors[section] == options, section
+    assert authors["batch_size"] == 128
+    experiment = Experiment.model_validate(authors)
+    assert experiment.scorer.random_starts and experiment.policy.init == "lecun-uniform"
+
+
+def test_a_config_names_a_base_and_changes_only_what_it_gives(tmp_path):
+    (tmp_path / "base.yaml").write_text(
+        "descriptor: {name: occupancy, bins: 64}\n"
+        "emitter: {name: iso-line, iso_sigma: 0.01}\n"
+        "generations: 9\n"
+    )
+    (tmp_path / "variant.yaml").write_text(
+        "base: base.yaml\nemitter: {line_sigma: 0.2}\ndescriptor: {name: random, k: 1}\n"
+    )
+    assert load_raw(str(tmp_path / "variant.yaml")) == {
+        "descriptor": {"name": "random", "k": 1},  # another component: the section is replaced whole
+        "emitter": {"name": "iso-line", "iso_sigma": 0.01, "line_sigma": 0.2},
+        "generations": 9,
+    }
+    (tmp_path / "preset-based.yaml").write_text("base: pointmaze-custom\ngenerations: 3\n")
+    assert load_raw(str(tmp_path / "preset-based.yaml")) == load_raw("pointmaze-custom") | {"generations": 3}
+
+
+def test_bases_that_form_a_cycle_are_refused_naming_it(tmp_path):
+    (tmp_path / "a.yaml").write_text("base: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("base: a.yaml\n")
+    with pytest.raises(SystemExit, match="cycle"):
+        load_raw(str(tmp_path / "a.yaml"))
 
 
 def test_overrides_follow_dotted_paths_and_parse_values():

@@ -44,18 +44,33 @@ def test_a_policy_that_reaches_the_goal_stops_counting_rewards():
     np.testing.assert_array_equal(rollout.lengths, [2, 2])
 
 
-def test_fixed_start_is_shared_and_random_starts_differ():
+def test_the_fixed_start_is_the_one_start_key_draws_for_every_policy_and_generation():
     env = PointMaze(episode_length=5)
     policies = population(4, key=jax.random.key(3))
     fixed = RolloutScorer(env=env, start_key=jax.random.key(7))
     _, first = fixed(policies, keys=policy_keys(jax.random.key(1), population_size(policies)))
     _, second = fixed(policies, keys=policy_keys(jax.random.key(2), population_size(policies)))
-    starts = np.asarray(first.observations[:, 0])
-    assert np.all(starts == starts[0])
+    expected = np.asarray(env.reset(jax.random.key(7)).obs)
+    np.testing.assert_array_equal(np.asarray(first.observations[:, 0]), np.tile(expected, (4, 1)))
     np.testing.assert_array_equal(first.observations, second.observations)
-    random = RolloutScorer(env=env, start_key=jax.random.key(7), random_starts=True)
-    _, varied = random(policies, keys=policy_keys(jax.random.key(1), population_size(policies)))
-    assert len({tuple(row) for row in np.asarray(varied.observations[:, 0])}) == 4
+
+
+def test_random_starts_draw_each_rollout_from_its_own_key_over_the_whole_start_box():
+    env = PointMaze(episode_length=2)
+    n, repeats = 256, 2
+    policies = population(n, key=jax.random.key(3))
+    keys = policy_keys(jax.random.key(1), n)
+    scorer = RolloutScorer(env=env, start_key=jax.random.key(7), random_starts=True, repeats=repeats)
+    _, rollout = scorer(policies, keys=keys)
+    starts = np.asarray(rollout.observations[:, 0])
+    # rollout j of policy b starts where the task's reset puts the j-th key split from b's key
+    drawn = jax.vmap(lambda key: jax.vmap(lambda k: env.reset(k).obs)(jax.random.split(key, repeats)))(keys)
+    np.testing.assert_array_equal(starts, np.asarray(drawn).reshape(n * repeats, 2))
+    # the task's start distribution: x uniform in [-0.1, 0.1], y uniform in [-1, -0.7]
+    assert np.all((starts[:, 0] >= -0.1) & (starts[:, 0] <= 0.1))
+    assert np.all((starts[:, 1] >= -1.0) & (starts[:, 1] <= -0.7))
+    assert np.ptp(starts[:, 0]) > 0.18 and np.ptp(starts[:, 1]) > 0.27
+    assert len({tuple(row) for row in starts}) == n * repeats
 
 
 def test_repeats_roll_each_policy_out_several_times_and_average_fitness():

@@ -21,8 +21,11 @@ class RolloutScorer(eqx.Module):
     """Rolls out a batch of policies for the episode length, ``chunk`` policies at a time.
 
     By default every policy starts from one fixed state, drawn once from the
-    task's start distribution with ``start_key`` (deterministic evaluation, as
-    in the paper); ``random_starts`` draws a start per rollout instead. Each
+    task's start distribution with ``start_key`` (deterministic evaluation);
+    ``random_starts`` draws a start per rollout from its key instead. The
+    paper does not say which it used; its authors' notebook (QDax pull request
+    #240) resets every evaluation from the task's start distribution, i.e.
+    ``random_starts``, which the ``pointmaze-authors-*`` presets set. Each
     policy is rolled out ``repeats`` times; its fitness is the mean over them
     and the `Rollout` keeps all of them (policy-major). Each chunk is vmapped
     and its episode scanned: on a CPU the chunk's weights, read at every step,
