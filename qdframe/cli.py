@@ -303,14 +303,23 @@ def command_report(arguments: argparse.Namespace) -> int:
     command = ["qdframe", "report", *arguments.directories, "--out", arguments.out]
     if arguments.paper:
         command.append("--paper")
+    if arguments.versus is not None:
+        command += ["--versus", *arguments.versus]
+    for pair in arguments.pair:
+        command += ["--pair", "=".join(pair)]
     try:
         runs = discover([Path(directory) for directory in arguments.directories])
         study = Study.of(runs)
+        baseline = None
+        if arguments.versus is not None:
+            baseline = Study.of(discover([Path(directory) for directory in arguments.versus]))
         written = write_report(
             study,
             Path(arguments.out),
             paper=arguments.paper,
             command=shlex.join(command),
+            baseline=baseline,
+            pairs=arguments.pair,
         )
     except ReportError as error:
         print(f"error: {error}", file=sys.stderr)
@@ -318,6 +327,14 @@ def command_report(arguments: argparse.Namespace) -> int:
     print(study.size())
     print(f"report in {written}")
     return 0
+
+
+def method_pair(text: str) -> tuple[str, str]:
+    """``--pair``: ``METHOD=BASELINE_METHOD``."""
+    method, sep, other = text.partition("=")
+    if not (sep and method and other):
+        raise argparse.ArgumentTypeError(f"expects METHOD=BASELINE_METHOD, got {text!r}")
+    return method, other
 
 
 def elite_choice(text: str) -> int | str:
@@ -406,6 +423,20 @@ def parser() -> argparse.ArgumentParser:
     report.add_argument("--out", default="report", help="where the report goes (default: report)")
     report.add_argument(
         "--paper", action="store_true", help="show the paper's tables 1-3 and the difference beside ours"
+    )
+    report.add_argument(
+        "--versus",
+        nargs="+",
+        metavar="DIR",
+        help="a baseline study's directories: each method beside the baseline's of the same label",
+    )
+    report.add_argument(
+        "--pair",
+        action="append",
+        type=method_pair,
+        default=[],
+        metavar="METHOD=BASELINE",
+        help="with --versus, also set METHOD beside the baseline's BASELINE (repeatable)",
     )
     report.set_defaults(handler=command_report)
     show = sub.add_parser("show", help="replay an elite of a finished run and draw its episode")

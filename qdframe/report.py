@@ -301,6 +301,11 @@ class Study:
         """Whether ``run``'s best fitness reached its task's solved threshold."""
         return run.best_fitness >= self.tasks[run.task].solved_threshold
 
+    def first_solved(self, run: Run) -> float:
+        """The first logged generation at which ``run``'s best fitness reached the threshold; NaN if none."""
+        reached = np.flatnonzero(run.metrics["max_fitness"] >= self.tasks[run.task].solved_threshold)
+        return float(run.metrics["generation"][reached[0]]) if reached.size else math.nan
+
     def size(self) -> str:
         """How many runs, methods and tasks, in words: ``73 runs of 8 methods on 1 task``."""
 
@@ -534,6 +539,8 @@ def runs_table(study: Study) -> Table:
             run.final("generation"),
             run.best_fitness,
             "yes" if study.solved(run) else "no",
+            study.first_solved(run),
+            100 * run.final("coverage"),
             str(run.path),
         )
         for run in study.runs
@@ -541,10 +548,80 @@ def runs_table(study: Study) -> Table:
     return Table(
         "runs",
         "Runs read",
-        ("method", "task", "seed", "algorithm", "generation", "best fitness", "solved", "directory"),
+        (
+            "method",
+            "task",
+            "seed",
+            "algorithm",
+            "generation",
+            "best fitness",
+            "solved",
+            "first solved",
+            "coverage (%)",
+            "directory",
+        ),
         rows,
-        {"generation": "g"},
-        "Every run read, its method label and the last row of its `metrics.csv`.",
+        {"generation": "g", "first solved": "g", "coverage (%)": ".1f"},
+        "Every run read, its method label and the last row of its `metrics.csv`; first solved is the "
+        "first logged generation whose best fitness reached the threshold (n/a: never).",
+    )
+
+
+def _median(values: Sequence[float]) -> float:
+    """The median of the values that are not NaN; NaN if there are none."""
+    present = [value for value in values if not math.isnan(value)]
+    return float(np.median(present)) if present else math.nan
+
+
+def versus_table(study: Study, baseline: Study, pairs: Sequence[tuple[str, str]]) -> Table:
+    """Each ``(method, baseline method)`` pair on every task both ran, side by side.
+
+    Per side: runs solved, the median of the runs' best fitness, mean final
+    coverage and the median first solved generation of the solved runs; then the
+    two-sided Mann-Whitney U test of the two sides' best fitness (U is the
+    method's statistic).
+    """
+    rows = []
+    for name in study.tasks:
+        for method, other in pairs:
+            ours, theirs = study.runs_of(method, name), baseline.runs_of(other, name)
+            if not ours or not theirs:
+                continue
+            sides = []
+            for runs, of in ((ours, study), (theirs, baseline)):
+                sides.append(
+                    (
+                        f"{sum(of.solved(run) for run in runs)}/{len(runs)}",
+                        _median([run.best_fitness for run in runs]),
+                        float(np.mean([100 * run.final("coverage") for run in runs])),
+                        _median([of.first_solved(run) for run in runs]),
+                    )
+                )
+            test = mannwhitneyu(
+                [run.best_fitness for run in ours],
+                [run.best_fitness for run in theirs],
+                alternative="two-sided",
+            )
+            interleaved = [cell for both in zip(*sides, strict=True) for cell in both]
+            p = float(test.pvalue)
+            rows.append((name, method, other, *interleaved, float(test.statistic), p, _stars(p)))
+    figures = ("solved", "median best", "coverage (%)", "first solved")
+    return Table(
+        "versus",
+        "Beside the baseline study, method by method",
+        (
+            "task",
+            "method",
+            "baseline method",
+            *(f"{f}{side}" for f in figures for side in ("", " (baseline)")),
+        )
+        + ("U", "p", "significance"),
+        tuple(rows),
+        {"U": ".1f", "p": ".3g", "first solved": "g", "first solved (baseline)": "g"},
+        "Each method beside a method of the baseline study on the same task: runs solved, median best "
+        "fitness, mean coverage at the end, median first solved generation of the solved runs (n/a: none "
+        "solved), and the two-sided Mann-Whitney U test of the two samples of best fitness (U is the "
+        "method's); * p < 0.05, ** p < 0.01, *** p < 0.001.",
     )
 
 
@@ -673,12 +750,21 @@ def write_figures(study: Study, directory: Path) -> list[tuple[str, str]]:
     return written
 
 
-def write_report(study: Study, out: Path, *, paper: bool = False, command: str | None = None) -> Path:
+def write_report(
+    study: Study,
+    out: Path,
+    *,
+    paper: bool = False,
+    command: str | None = None,
+    baseline: Study | None = None,
+    pairs: Sequence[tuple[str, str]] = (),
+) -> Path:
     """Write the report of ``study`` into ``out``: ``report.md``, ``tables/`` and ``figures/``.
 
     ``paper`` puts the paper's numbers and the difference beside tables 1, 2 and 3;
-    ``command``, the command that made the report, is recorded in ``report.md``.
-    Returns the path of ``report.md``.
+    ``baseline``, another study, adds `versus_table` over ``pairs`` and every method
+    the two share by label; ``command``, the command that made the report, is
+    recorded in ``report.md``. Returns the path of ``report.md``.
     """
     reference = load_paper_tables() if paper else None
     results = [
@@ -688,6 +774,9 @@ def write_report(study: Study, out: Path, *, paper: bool = False, command: str |
         key_figures_table(study, reference),
         mann_whitney_table(study),
     ]
+    if baseline is not None:
+        shared = [(method, method) for method in study.methods if method in baseline.methods]
+        results.append(versus_table(study, baseline, [*shared, *(p for p in pairs if p not in shared)]))
     runs = runs_table(study)
     for table in [*results, runs]:
         write_table(table, out / "tables")

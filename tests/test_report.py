@@ -21,7 +21,9 @@ from qdframe.report import (
     mann_whitney,
     on_common_grid,
     paper_method,
+    runs_table,
     solved_table,
+    versus_table,
     write_report,
 )
 
@@ -257,3 +259,40 @@ def test_the_command_writes_a_report_and_refuses_a_directory_without_runs(root, 
     (tmp_path / "empty").mkdir()
     assert main(["report", str(tmp_path / "empty"), "--out", str(out)]) == 2
     assert "no runs under" in capsys.readouterr().err
+
+
+def test_runs_record_their_first_solved_generation_and_coverage(study):
+    table = runs_table(study)
+    rows = {(row[0], row[2]): dict(zip(table.columns, row, strict=True)) for row in table.rows}
+    assert rows["pointmaze-occupancy", 0]["first solved"] == 3.0  # best -20 from generation 3 on
+    assert rows["pointmaze-occupancy", 1]["first solved"] == 4.0
+    assert np.isnan(rows["pointmaze-custom", 1]["first solved"])  # never reached -30
+    assert rows["pointmaze-custom", 0]["coverage (%)"] == pytest.approx(90.0)
+
+
+def test_versus_sets_each_method_beside_its_baseline_method_with_their_test(root, study, tmp_path):
+    baseline = Study.of(discover([root / "study"]))
+    table = versus_table(study, baseline, [("pointmaze-occupancy", "pointmaze-custom")])
+    [row] = table.rows
+    cells = dict(zip(table.columns, row, strict=True))
+    assert (cells["method"], cells["baseline method"]) == ("pointmaze-occupancy", "pointmaze-custom")
+    assert (cells["solved"], cells["solved (baseline)"]) == ("2/2", "1/2")
+    assert (cells["median best"], cells["median best (baseline)"]) == (-24.0, -32.5)
+    assert (cells["coverage (%)"], cells["coverage (%) (baseline)"]) == pytest.approx((15.0, 80.0))
+    assert (cells["first solved"], cells["first solved (baseline)"]) == (3.5, 4.0)
+    expected = mannwhitneyu([-20, -28], [-25, -40], alternative="two-sided")
+    assert (cells["U"], cells["p"]) == (pytest.approx(expected.statistic), pytest.approx(expected.pvalue))
+    # a pair whose baseline method has no runs gives no row
+    assert versus_table(study, baseline, [("pointmaze-occupancy", "pointmaze-ppo")]).rows == ()
+    out = tmp_path / "versus"
+    arguments = ["report", str(root / "study"), "--out", str(out), "--versus", str(root / "study")]
+    assert main([*arguments, "--pair", "pointmaze-variant=pointmaze-custom"]) == 0
+    _, *rows = read_csv(out / "tables" / "versus.csv")
+    pairs = [(row[1], row[2]) for row in rows]
+    assert pairs == [
+        ("pointmaze-occupancy", "pointmaze-occupancy"),
+        ("pointmaze-custom", "pointmaze-custom"),
+        ("pointmaze-variant", "pointmaze-variant"),
+        ("pointmaze-variant", "pointmaze-custom"),
+    ]
+    assert "--pair pointmaze-variant=pointmaze-custom" in (out / "report.md").read_text()
