@@ -82,15 +82,24 @@ def load_latest(
     return None
 
 
+class ResumeError(RuntimeError):
+    """A resume that cannot resume: a run without a readable checkpoint, or runs without one in common.
+
+    Raised before anything is written, so the runs' directories stay as they were.
+    """
+
+
 def resume_runs(
     experiments: list[Experiment], states: list[QDState], columns: tuple[str, ...]
 ) -> tuple[list[QDState], list[dict[str, np.ndarray]]]:
-    """States and metrics from the newest checkpoint that every run has (fresh ones if none)."""
-    fresh: list[dict[str, np.ndarray]] = [{} for _ in experiments]
+    """States and metrics from the newest checkpoint that every run has; `ResumeError` if there is none."""
     latest = [load_latest(e.output_dir, s, columns) for e, s in zip(experiments, states, strict=True)]
-    if any(found is None for found in latest):
-        warnings.warn("no readable checkpoint for every run: starting from generation 0", stacklevel=3)
-        return states, fresh
+    missing = [str(e.output_dir) for e, found in zip(experiments, latest, strict=True) if found is None]
+    if missing:
+        raise ResumeError(
+            f"cannot resume: no readable checkpoint in {', '.join(missing)}; nothing was changed "
+            "(run without --resume, with --overwrite, to start over)"
+        )
     generation = min(int(found[0].generation) for found in latest)
     if any(int(found[0].generation) != generation for found in latest):
         latest = [
@@ -98,6 +107,9 @@ def resume_runs(
             for e, s in zip(experiments, states, strict=True)
         ]
         if any(found is None or int(found[0].generation) != generation for found in latest):
-            warnings.warn("the runs have no checkpoint in common: starting from generation 0", stacklevel=3)
-            return states, fresh
+            raise ResumeError(
+                f"cannot resume: the runs in {', '.join(str(e.output_dir) for e in experiments)} have no "
+                f"readable checkpoint of one generation in common (the oldest newest one is {generation}); "
+                "nothing was changed (resume each seed alone)"
+            )
     return [found[0] for found in latest], [found[1] for found in latest]

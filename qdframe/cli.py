@@ -13,6 +13,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
+from .checkpoint import ResumeError
 from .devices import DeviceCountError, expose_cpu_cores
 from .distributed import DistributedError, initialize, is_writer
 from .loggers import MissingPackageError
@@ -28,6 +29,7 @@ RUN_ERRORS = (
     DeviceCountError,
     DistributedError,
     OutOfMemoryError,
+    ResumeError,
 )
 """What a run refuses before it starts, said in one line (exit status 2)."""
 

@@ -15,7 +15,8 @@ import yaml
 
 from qdframe import Experiment, QDState
 from qdframe.archives import CVTArchive
-from qdframe.checkpoint import checkpoints, load_latest, save_checkpoint
+from qdframe.checkpoint import ResumeError, checkpoints, load_latest, save_checkpoint
+from qdframe.cli import main
 from qdframe.outputs import OutputDirectoryError
 from qdframe.replay import ReplayBuffer
 
@@ -156,3 +157,35 @@ def test_seeds_run_together_resume_from_the_newest_generation_they_all_have(tmp_
     for before, after in zip(first, again, strict=True):
         np.testing.assert_array_equal(before.metrics["max_fitness"], after.metrics["max_fitness"])
         np.testing.assert_array_equal(before.state.archive.fitness, after.state.archive.fitness)
+
+
+def files_of(directory):
+    return {path.relative_to(directory): path.read_bytes() for path in directory.rglob("*") if path.is_file()}
+
+
+@pytest.mark.slow
+def test_a_resume_without_a_readable_checkpoint_stops_in_one_line_and_changes_nothing(tmp_path, capsys):
+    config = tmp_path / "config.yaml"
+    config.write_text(yaml.safe_dump({k: v for k, v in TINY.items() if k != "checkpoint_every"}))
+    out = tmp_path / "run"
+    assert main(["run", str(config), "--out", str(out), "--quiet"]) == 0
+    before = files_of(out)
+    capsys.readouterr()
+    assert main(["run", str(config), "--out", str(out), "--quiet", "--resume"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("error: cannot resume: no readable checkpoint in") and "\n" not in error
+    assert files_of(out) == before
+
+
+@pytest.mark.slow
+def test_seeds_without_a_checkpoint_in_common_refuse_to_resume_and_keep_their_files(tmp_path):
+    experiment = Experiment.model_validate(TINY | {"output_dir": str(tmp_path), "checkpoint_keep": 2})
+    experiment.run_seeds([0, 1], parallel=2, progress=False)
+    # seed 0 keeps only generation 8, seed 1 only generation 6
+    (seed0_6, _), (_, seed1_8) = checkpoints(tmp_path / "seed0"), checkpoints(tmp_path / "seed1")
+    seed0_6.unlink()
+    seed1_8.unlink()
+    before = files_of(tmp_path)
+    with pytest.raises(ResumeError, match="no readable checkpoint of one generation in common"):
+        experiment.run_seeds([0, 1], parallel=2, progress=False, resume=True)
+    assert files_of(tmp_path) == before
