@@ -19,6 +19,7 @@ import yaml
 from jaxtyping import PyTree
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     NonNegativeInt,
@@ -45,8 +46,22 @@ def _component(group: str) -> Any:
 
 
 def _choice(group: str, default: str) -> Any:
-    """A field accepting any registered component of ``group``, ``default`` if left out."""
-    return Annotated[_component(group), Field(default_factory=lambda: lookup(group, default)())]
+    """A field accepting any registered component of ``group``, ``default`` if left out.
+
+    A section without a ``name`` is the ``default`` component's, so that
+    ``--set algorithm.devices=all`` needs no ``algorithm.name``.
+    """
+
+    def default_name(section: Any) -> Any:
+        return (
+            {"name": default, **section} if isinstance(section, dict) and "name" not in section else section
+        )
+
+    return Annotated[
+        _component(group),
+        BeforeValidator(default_name),
+        Field(default_factory=lambda: lookup(group, default)()),
+    ]
 
 
 class Assembly(eqx.Module):

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from qdframe import Experiment
-from qdframe.cli import main
+from qdframe.cli import apply_override, load_raw, main
 
 
 def problems(config: dict) -> list[dict]:
@@ -174,3 +174,21 @@ def test_a_run_saved_before_an_option_existed_is_the_same_run():
     # a config this version cannot read is compared as written, its missing option included
     assert experiment.differs_from(saved | {"no_such_field": 1}) == ["algorithm", "no_such_field"]
     assert experiment.differs_from(saved | {"loggers": [{"name": "tensorboard"}]}) == []
+
+
+def test_a_section_without_a_name_is_the_default_components():
+    experiment = Experiment.model_validate(
+        {"algorithm": {"devices": "all"}, "descriptor": {"bins": 64}, "emitter": {"iso_sigma": 0.1}}
+    )
+    assert (experiment.algorithm.name, experiment.algorithm.devices) == ("map-elites", "all")
+    assert (experiment.descriptor.name, experiment.descriptor.bins) == ("occupancy", 64)
+    assert (experiment.emitter.name, experiment.emitter.iso_sigma) == ("iso-line", 0.1)
+    # an option of another component is refused under the default component's name
+    with pytest.raises(ValidationError, match="descriptor.occupancy.n"):
+        Experiment.model_validate({"descriptor": {"n": 3}})
+
+
+def test_the_readmes_device_override_validates_on_a_preset():
+    raw = load_raw("pointmaze-occupancy")
+    apply_override(raw, "algorithm.devices=all")
+    assert Experiment.model_validate(raw).algorithm.devices == "all"
