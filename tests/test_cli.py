@@ -30,12 +30,19 @@ SMALL_TD3 = [
     "emitter.td3.critic_hidden=[8]",
 ]
 SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for name, small in SMALL.items()}
-SMALL |= {name.replace("pointmaze-", "pointmaze-authors-"): small for name, small in SMALL.items()}
+# The authors' twins (base preset plus option changes) run end to end where the study runs them: the
+# five GA ones and PGA-ME with occupancy and custom; the other three validate below.
+SMALL |= {
+    name.replace("pointmaze-", "pointmaze-authors-"): small
+    for name, small in SMALL.items()
+    if name.removeprefix("pointmaze-pga-") not in ("snapshots", "aurora", "random")
+}
 
 
 def test_presets_cover_every_task_and_descriptor_and_validate():
     qd_presets = [name for name in preset_names() if name.startswith("pointmaze-") and "-ppo" not in name]
-    assert qd_presets == sorted(SMALL)  # tests/test_ppo.py runs the PPO presets
+    twins = [f"pointmaze-authors-pga-{method}" for method in ("snapshots", "aurora", "random")]
+    assert qd_presets == sorted([*SMALL, *twins])  # tests/test_ppo.py runs the PPO presets
     for task in ("walker2d", "ant-trap", "ant-maze"):
         for method in ("occupancy", "custom", "snapshots", "random", "aurora", "smoke"):
             assert f"{task}-{method}" in preset_names()
