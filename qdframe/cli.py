@@ -300,7 +300,7 @@ def command_report(arguments: argparse.Namespace) -> int:
     See `qdframe.report`; nothing is rerun. Exits with 2, saying why, where there
     is no run, a run cannot be read, or two runs share method, task and seed.
     """
-    from .report import ReportError, Study, discover, write_report
+    from .report import ReportError, Study, discover, unfinished, write_report
 
     command = ["qdframe", "report", *arguments.directories, "--out", arguments.out]
     if arguments.paper:
@@ -310,7 +310,8 @@ def command_report(arguments: argparse.Namespace) -> int:
     for pair in arguments.pair:
         command += ["--pair", "=".join(pair)]
     try:
-        runs = discover([Path(directory) for directory in arguments.directories])
+        directories = [Path(directory) for directory in arguments.directories]
+        runs, skipped = discover(directories), unfinished(directories)
         study = Study.of(runs)
         baseline = None
         if arguments.versus is not None:
@@ -322,11 +323,12 @@ def command_report(arguments: argparse.Namespace) -> int:
             command=shlex.join(command),
             baseline=baseline,
             pairs=arguments.pair,
+            skipped=skipped,
         )
     except ReportError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(study.size())
+    print(study.size() + (f"; {len(skipped)} unfinished runs left out" if skipped else ""))
     print(f"report in {written}")
     return 0
 

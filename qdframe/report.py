@@ -205,12 +205,12 @@ def read_run(directory: Path) -> Run:
     )
 
 
-def discover(directories: Sequence[Path]) -> list[Run]:
-    """Every run under ``directories`` (recursively, each directory included), each read once.
+RESULT_FILES = ("archive.npz", "policy.npz")
+"""What a run writes once its last generation is done: a MAP-Elites archive, or PPO's policy."""
 
-    Refuses directories without runs, and two runs of the same method, task and
-    seed, naming both.
-    """
+
+def _run_directories(directories: Sequence[Path]) -> list[Path]:
+    """Each directory under ``directories`` (they included) holding ``config.json`` and ``metrics.csv``."""
     found: dict[Path, Path] = {}
     for directory in directories:
         if not directory.is_dir():
@@ -218,12 +218,36 @@ def discover(directories: Sequence[Path]) -> list[Run]:
         for config in sorted(directory.rglob("config.json")):
             if (config.parent / "metrics.csv").is_file():
                 found.setdefault(config.parent.resolve(), config.parent)
+    return list(found.values())
+
+
+def finished(directory: Path) -> bool:
+    """Whether the run in ``directory`` has written its results (`RESULT_FILES`) after its last generation."""
+    return any((directory / name).is_file() for name in RESULT_FILES)
+
+
+def unfinished(directories: Sequence[Path]) -> list[Path]:
+    """The runs under ``directories`` not finished (running, or killed), which `discover` leaves out."""
+    return [directory for directory in _run_directories(directories) if not finished(directory)]
+
+
+def discover(directories: Sequence[Path]) -> list[Run]:
+    """Every finished run under ``directories`` (recursively, each directory included), each read once.
+
+    A run still running (or killed) has no results yet and is left out (`unfinished`
+    lists them), so a study can be reported while it runs. Refuses directories
+    without finished runs, and two runs of the same method, task and seed, naming both.
+    """
+    found = [directory for directory in _run_directories(directories) if finished(directory)]
     if not found:
         where = ", ".join(str(directory) for directory in directories)
-        raise ReportError(f"no runs under {where} (a run is a directory holding config.json and metrics.csv)")
+        raise ReportError(
+            f"no finished runs under {where} (a run is a directory holding config.json and metrics.csv, "
+            f"finished once it holds {' or '.join(RESULT_FILES)})"
+        )
     runs: list[Run] = []
     places: dict[tuple[str, str, int], Path] = {}
-    for directory in found.values():
+    for directory in found:
         run = read_run(directory)
         place = (run.method, run.task, run.seed)
         if place in places:
@@ -758,13 +782,15 @@ def write_report(
     command: str | None = None,
     baseline: Study | None = None,
     pairs: Sequence[tuple[str, str]] = (),
+    skipped: Sequence[Path] = (),
 ) -> Path:
     """Write the report of ``study`` into ``out``: ``report.md``, ``tables/`` and ``figures/``.
 
     ``paper`` puts the paper's numbers and the difference beside tables 1, 2 and 3;
     ``baseline``, another study, adds `versus_table` over ``pairs`` and every method
-    the two share by label; ``command``, the command that made the report, is
-    recorded in ``report.md``. Returns the path of ``report.md``.
+    the two share by label; ``command``, the command that made the report, and
+    ``skipped``, unfinished runs left out, are recorded in ``report.md``. Returns
+    the path of ``report.md``.
     """
     reference = load_paper_tables() if paper else None
     results = [
@@ -787,6 +813,9 @@ def write_report(
         f"{study.size()}{made}.",
         "",
     ]
+    if skipped:
+        shown = ", ".join(f"`{path}`" for path in skipped)
+        lines += [f"Left out, not finished when the report was made ({len(skipped)}): {shown}.", ""]
     if paper:
         lines += [
             "Beside tables 1, 2 and 3: the paper's numbers (10 runs per method and task) and ours minus "

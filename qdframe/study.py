@@ -35,6 +35,7 @@ from .checkpoint import checkpoints
 from .cli import apply_override, format_validation_error, load_raw, parse_seeds, read_yaml
 from .distributed import barrier, is_writer
 from .experiment import Experiment
+from .report import finished as has_results
 
 PLAN = "study.json"
 """The resolved grid, written to the study's output directory: every run's label and config."""
@@ -204,7 +205,7 @@ def reconcile(output_dir: Path, groups: list[Group]) -> None:
 
 def finished(run_dir: Path, experiment: Experiment) -> bool:
     """Whether a run directory holds a finished run: its final files and its last generation logged."""
-    if not ((run_dir / "archive.npz").exists() or (run_dir / "policy.npz").exists()):
+    if not has_results(run_dir):
         return False
     with (run_dir / "metrics.csv").open() as file:
         rows = list(csv.DictReader(file))

@@ -23,6 +23,7 @@ from qdframe.report import (
     paper_method,
     runs_table,
     solved_table,
+    unfinished,
     versus_table,
     write_report,
 )
@@ -62,6 +63,7 @@ def write_run(directory, seed, columns, rows, *, algorithm="map-elites"):
         writer = csv.writer(handle)
         writer.writerow(columns)
         writer.writerows(rows)
+    (directory / ("policy.npz" if algorithm == "ppo" else "archive.npz")).touch()  # finished
 
 
 def write_qd_run(directory, seed, best, mean, qd_score, coverage, seconds):
@@ -258,7 +260,7 @@ def test_the_command_writes_a_report_and_refuses_a_directory_without_runs(root, 
     assert "--paper" in text and "point-maze (paper)" in text
     (tmp_path / "empty").mkdir()
     assert main(["report", str(tmp_path / "empty"), "--out", str(out)]) == 2
-    assert "no runs under" in capsys.readouterr().err
+    assert "no finished runs under" in capsys.readouterr().err
 
 
 def test_runs_record_their_first_solved_generation_and_coverage(study):
@@ -296,3 +298,19 @@ def test_versus_sets_each_method_beside_its_baseline_method_with_their_test(root
         ("pointmaze-variant", "pointmaze-custom"),
     ]
     assert "--pair pointmaze-variant=pointmaze-custom" in (out / "report.md").read_text()
+
+
+def test_unfinished_runs_are_left_out_and_named_in_the_report(root, tmp_path, capsys):
+    running = tmp_path / "study" / "pointmaze-occupancy" / "seed7"
+    write_qd_run(running, 7, *QD_RUNS["pointmaze-occupancy"][0])
+    (running / "archive.npz").unlink()  # still running: no results yet
+    write_qd_run(tmp_path / "study" / "pointmaze-occupancy" / "seed0", 0, *QD_RUNS["pointmaze-occupancy"][0])
+    assert [run.seed for run in discover([tmp_path / "study"])] == [0]
+    assert unfinished([tmp_path / "study"]) == [running]
+    out = tmp_path / "report"
+    assert main(["report", str(tmp_path / "study"), "--out", str(out)]) == 0
+    assert "1 unfinished runs left out" in capsys.readouterr().out
+    assert f"not finished when the report was made (1): `{running}`" in (out / "report.md").read_text()
+    (tmp_path / "study" / "pointmaze-occupancy" / "seed0" / "archive.npz").unlink()
+    with pytest.raises(ReportError, match="no finished runs"):
+        discover([tmp_path / "study"])

@@ -138,9 +138,33 @@ def test_the_study_command_runs_a_shard(tmp_path, capsys):
 
 def test_the_shipped_studies_plan_without_error():
     studies = sorted((Path(__file__).resolve().parents[1] / "studies").glob("*.yaml"))
-    assert [path.stem for path in studies] == ["paper", "pointmaze-cpu"]
+    assert [path.stem for path in studies] == ["paper", "pointmaze-authors", "pointmaze-cpu"]
     paper = plan(StudySpec.from_file(studies[0]))
     assert len(paper) == 25 and sum(len(group.seeds) for group in paper) == 250
-    cpu = plan(StudySpec.from_file(studies[1]))
+    cpu = plan(StudySpec.from_file(studies[2]))
     assert {group.task for group in cpu} == {"point-maze"}
     assert {group.experiment.generations for group in cpu} == {1800}
+    authors = {group.method: group for group in plan(StudySpec.from_file(studies[1]))}
+    for method in ("occupancy", "custom", "snapshots", "aurora", "random"):
+        group = authors[method]
+        assert group.seeds == tuple(range(10)) and group.experiment.generations == 2000
+        assert group.experiment.scorer.random_starts and group.experiment.emitter.iso_sigma == 0.05
+    for method in ("occupancy", "custom"):
+        fixed, sizes = (
+            authors[f"{method}-fixed-starts"].experiment,
+            authors[f"{method}-sizes-only"].experiment,
+        )
+        assert not fixed.scorer.random_starts and fixed.differs_from(
+            json.loads(authors[method].experiment.model_dump_json())
+        ) == ["output_dir", "scorer"]
+        # pointmaze-cpu's method with only the iso-line sizes changed
+        baseline = json.loads(cpu_group(cpu, method).experiment.model_dump_json())
+        assert sizes.differs_from(baseline) == ["emitter", "output_dir"]
+        pga = authors[f"pga-{method}"]
+        assert pga.seeds == (0, 1, 2) and pga.experiment.generations == 1000
+        assert pga.experiment.emitter.iso_line.line_sigma == 0.1 and pga.experiment.scorer.random_starts
+
+
+def cpu_group(groups, method):
+    [group] = [group for group in groups if group.method == method]
+    return group
