@@ -32,6 +32,7 @@ nav:
   - Reproducing the paper:
       - reproducing.md
       - "Results: Point-Maze on a CPU": results/pointmaze-cpu/report.md
+      - "Results: Point-Maze as the authors ran it": results/pointmaze-authors/report.md
   - Reports: reports.md
   - Scaling: scaling.md
   - Benchmarks: benchmarks.md
