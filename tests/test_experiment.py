@@ -115,7 +115,8 @@ MALFORMED = [
     ("archive.centroids", -1001),
     ("emitter.iso_sigma", "wide"),
     ("emitter.name", "teleporter"),
-    ("descriptor", {}),
+    ("descriptor", {"name": 7}),  # no component is named 7 ({} is the default descriptor, valid)
+    ("descriptor", {"n": 10}),  # snapshots' option, under the default (occupancy) name
     ("+", 1),
     ("env.+", 1),
     ("archive.+", True),
