@@ -22,7 +22,8 @@ run: $(BIN)/qdframe
 
 test: $(BIN)/qdframe
 	$(BIN)/ruff check $(LINTED)
-	$(BIN)/python -m pytest $(ARGS)
+	$(BIN)/lint-imports
+	$(BIN)/python -m pytest --durations=15 $(ARGS)
 
 test-all: $(BIN)/qdframe
 	$(BIN)/python -m pytest -m "" $(ARGS)

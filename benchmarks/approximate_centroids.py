@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from qdframe.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
+from qdframe.core.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
 
 from timing import interleaved_median_seconds
 

@@ -22,9 +22,9 @@ import equinox as eqx
 import jax
 import numpy as np
 
-from qdframe.finished_run import load_run
+from qdframe.analysis.finished_run import load_run
+from qdframe.core.types import policy_keys
 from qdframe.scorers.rollout import RolloutScorer
-from qdframe.types import policy_keys
 
 
 def rescore(directory: Path, starts: int, seed: int) -> dict:

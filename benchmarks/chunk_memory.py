@@ -1,6 +1,6 @@
 """A chunk's memory: the estimate a run prints before its first chunk, against the peak measured running it.
 
-The estimate is XLA's accounting of the compiled chunk (`qdframe.memory.ProgramMemory`:
+The estimate is XLA's accounting of the compiled chunk (`qdframe.engine.memory.ProgramMemory`:
 arguments + outputs + temporaries - donated). The measurement is the process's
 resident-memory high-water mark while the chunk runs (Linux's VmHWM, reset
 just before), less what was resident before, plus the chunk's arguments
@@ -19,9 +19,9 @@ from pathlib import Path
 import jax
 
 from qdframe import Experiment
-from qdframe.cli import apply_override, load_raw
-from qdframe.map_elites import run_compiled
-from qdframe.memory import ProgramMemory
+from qdframe.app.sources import apply_override, load_raw
+from qdframe.engine.map_elites import run_compiled
+from qdframe.engine.memory import ProgramMemory
 
 
 def resident_bytes(field: str) -> int:

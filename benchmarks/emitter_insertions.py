@@ -22,11 +22,11 @@ import numpy as np
 from jaxtyping import Array, Int, PyTree
 
 from qdframe import Experiment
-from qdframe.cli import apply_override, load_raw
+from qdframe.app.sources import apply_override, load_raw
+from qdframe.core.protocols import Archive
+from qdframe.core.types import Evaluation, Genotypes, Key
 from qdframe.emitters.mixture import Mixture
-from qdframe.map_elites import run_compiled
-from qdframe.protocols import Archive
-from qdframe.types import Evaluation, Genotypes, Key
+from qdframe.engine.map_elites import run_compiled
 
 SLICES = ("pg", "greedy", "ga")
 """PGA-ME's batch in order: TD3's policy-gradient offspring, its greedy actor, the GA's offspring."""

@@ -26,11 +26,11 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
-from qdframe.devices import expose_cpu_cores, shard_seeds
-from qdframe.map_elites import run_compiled
+from qdframe.app.sources import load_raw
+from qdframe.engine.devices import expose_cpu_cores, shard_seeds
+from qdframe.engine.map_elites import run_compiled
+from qdframe.engine.run import run_vmapped, stack_trees
 from qdframe.policies.mlp import ACTIVATIONS, MLPPolicy
-from qdframe.run import run_vmapped, stack_trees
 
 from timing import median_seconds
 

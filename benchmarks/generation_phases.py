@@ -20,9 +20,9 @@ import jax
 import jax.numpy as jnp
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
-from qdframe.map_elites import run_compiled
-from qdframe.types import policy_keys, population_size
+from qdframe.app.sources import load_raw
+from qdframe.core.types import policy_keys, population_size
+from qdframe.engine.map_elites import run_compiled
 
 from timing import median_seconds
 

@@ -33,13 +33,13 @@ from jaxtyping import Array, Float, Int
 from occupancy_bins import effective_bins
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
+from qdframe.app.sources import load_raw
+from qdframe.core.spaces import Simplex
+from qdframe.core.types import Descriptors, Keys, Rollout, policy_keys, population_size
 from qdframe.descriptors._cube import Squash
 from qdframe.descriptors._fixed import AbstractFixedDescriptor
 from qdframe.descriptors.occupancy import Occupancy
-from qdframe.map_elites import MAPElites, run_compiled
-from qdframe.spaces import Simplex
-from qdframe.types import Descriptors, Keys, Rollout, policy_keys, population_size
+from qdframe.engine.map_elites import MAPElites, run_compiled
 
 
 def notebook_bins(

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
+from qdframe.app.sources import load_raw
 from qdframe.descriptors.occupancy import OccupancyConfig, Squash
 
 PRESETS = {"point-maze": "pointmaze-occupancy", "walker2d": "walker2d-occupancy"}

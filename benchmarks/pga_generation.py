@@ -13,7 +13,7 @@ shapes (the fastest of 30 calls), and prints the fraction of that rate each
 phase reaches, and that of the policy-gradient phase's matrix products run
 alone, without its element-wise work (the phase's ceiling). Last, as
 multi-seed runs use the machine, it times one seed per CPU core run together
-(`qdframe.devices`) and prints their combined rate.
+(`qdframe.engine.devices`) and prints their combined rate.
 
     python benchmarks/pga_generation.py
 """
@@ -27,11 +27,11 @@ import jax
 import jax.numpy as jnp
 
 from qdframe import Experiment, MAPElites
-from qdframe.cli import load_raw
-from qdframe.devices import expose_cpu_cores, shard_seeds
-from qdframe.map_elites import run_compiled
-from qdframe.run import run_vmapped, stack_trees
-from qdframe.types import policy_keys, population_size
+from qdframe.app.sources import load_raw
+from qdframe.core.types import policy_keys, population_size
+from qdframe.engine.devices import expose_cpu_cores, shard_seeds
+from qdframe.engine.map_elites import run_compiled
+from qdframe.engine.run import run_vmapped, stack_trees
 
 from timing import median_seconds
 

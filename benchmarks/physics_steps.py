@@ -20,11 +20,11 @@ import jax
 import jax.numpy as jnp
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
+from qdframe.app.sources import load_raw
+from qdframe.engine.map_elites import run_compiled
 from qdframe.envs.ant_maze import AntMazeConfig, AntMazeNoJumpConfig
 from qdframe.envs.ant_trap import AntTrapConfig
 from qdframe.envs.walker2d import Walker2DConfig
-from qdframe.map_elites import run_compiled
 
 from timing import median_seconds
 

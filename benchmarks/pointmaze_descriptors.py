@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
+from qdframe.app.sources import load_raw
 
 PRESETS = ("pointmaze-occupancy", "pointmaze-custom", "pointmaze-snapshots", "pointmaze-random")
 

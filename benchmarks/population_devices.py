@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 
-from qdframe.devices import expose_cpu_cores
+from qdframe.engine.devices import expose_cpu_cores
 
 expose_cpu_cores()  # before JAX starts: every core a device
 
 from qdframe import Experiment  # noqa: E402
-from qdframe.cli import load_raw  # noqa: E402
-from qdframe.map_elites import run_compiled  # noqa: E402
+from qdframe.app.sources import load_raw  # noqa: E402
+from qdframe.engine.map_elites import run_compiled  # noqa: E402
 
 from timing import interleaved_median_seconds  # noqa: E402
 

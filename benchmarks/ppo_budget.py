@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
-from qdframe.devices import expose_cpu_cores
+from qdframe.app.sources import load_raw
+from qdframe.engine.devices import expose_cpu_cores
 
 PRESETS = {
     "pointmaze": ("pointmaze-pga-custom", "pointmaze-ppo"),

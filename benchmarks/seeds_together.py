@@ -6,7 +6,7 @@ its first call (compile included), then all three are timed ``--repeats``
 times, interleaved. Prints the seconds per seed and the median speed-up of
 each side-by-side way after compile. Like the ``qdframe``
 command, it shows every CPU core to JAX as a device, so that the seeds run
-together are split over the cores (`qdframe.devices`).
+together are split over the cores (`qdframe.engine.devices`).
 
     python benchmarks/seeds_together.py --preset pointmaze-custom --seeds 4
 """
@@ -21,10 +21,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
-from qdframe.devices import devices_for, expose_cpu_cores, shard_seeds
-from qdframe.map_elites import run_compiled
-from qdframe.run import run_mapped, run_vmapped, stack_trees
+from qdframe.app.sources import load_raw
+from qdframe.engine.devices import devices_for, expose_cpu_cores, shard_seeds
+from qdframe.engine.map_elites import run_compiled
+from qdframe.engine.run import run_mapped, run_vmapped, stack_trees
 
 
 def main() -> None:

@@ -5,12 +5,12 @@ from ._quiet_imports import import_mujoco_quietly
 import_mujoco_quietly()  # before anything imports Brax
 
 # ruff: noqa: E402
+from .analysis.finished_run import FinishedRun, load_run
+from .core.protocols import Archive, Descriptor, Emitter, Env, Scorer
+from .core.results import RunResult
+from .core.types import Evaluation, Layout, Rollout
+from .engine.map_elites import MAPElites, QDState
 from .experiment import Experiment
-from .finished_run import FinishedRun, load_run
-from .map_elites import MAPElites, QDState
-from .protocols import Archive, Descriptor, Emitter, Env, Scorer
-from .run import RunResult
-from .types import Evaluation, Layout, Rollout
 
 __all__ = [
     "Archive",

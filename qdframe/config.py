@@ -1,152 +1,27 @@
-"""Base classes of component configurations (pydantic, validated before any compile).
+"""Config base classes for plugins' components: `qdframe.core.config` under its public name."""
 
-Every registered component is a config class whose ``name`` is a
-``Literal`` of its registered name and whose ``build`` makes the equinox module.
-One base per protocol fixes what ``build`` receives, so that plugins know
-exactly what to implement.
-"""
+from .core.config import (
+    CONFIG_BASES,
+    AlgorithmConfig,
+    ArchiveConfig,
+    ComponentConfig,
+    DescriptorConfig,
+    EmitterConfig,
+    EnvConfig,
+    LoggerConfig,
+    PolicyConfig,
+    ScorerConfig,
+)
 
-from __future__ import annotations
-
-import abc
-from collections.abc import Callable
-from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar
-
-from jaxtyping import PyTree
-from pydantic import BaseModel, ConfigDict
-
-from .protocols import Archive, Descriptor, Emitter, Env, Logger, Scorer
-from .types import Genotypes, Key
-
-if TYPE_CHECKING:
-    from .experiment import Experiment
-    from .run import RunResult
-
-
-class ComponentConfig(BaseModel):
-    """A component chosen by ``name``, with its own options; unknown keys are refused."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    group: ClassVar[str]
-    name: str
-
-
-class EnvConfig(ComponentConfig):
-    """Configures a task; registered under ``qdframe.envs``."""
-
-    group: ClassVar[str] = "envs"
-
-    @abc.abstractmethod
-    def build(self) -> Env:
-        """Make the task."""
-
-
-class PolicyConfig(ComponentConfig):
-    """Builds a function ``key -> policy``: one call makes one (unbatched) policy."""
-
-    group: ClassVar[str] = "policies"
-
-    @abc.abstractmethod
-    def build(self, env: Env) -> Callable[[Key], Genotypes]:
-        """A policy factory sized for ``env``'s observations and actions."""
-
-
-class ScorerConfig(ComponentConfig):
-    """Configures how policies are evaluated; registered under ``qdframe.scorers``."""
-
-    group: ClassVar[str] = "scorers"
-
-    @abc.abstractmethod
-    def build(self, env: Env, *, key: Key) -> Scorer:
-        """Make the scorer; ``key`` fixes anything drawn once per run (the start state)."""
-
-
-class DescriptorConfig(ComponentConfig):
-    """Configures a behaviour descriptor; registered under ``qdframe.descriptors``."""
-
-    group: ClassVar[str] = "descriptors"
-
-    @abc.abstractmethod
-    def build(self, env: Env, *, key: Key) -> Descriptor:
-        """Make the descriptor for ``env``; ``key`` seeds fixed randomness such as bin centroids."""
-
-
-class ArchiveConfig(ComponentConfig):
-    """Configures an archive; registered under ``qdframe.archives``."""
-
-    group: ClassVar[str] = "archives"
-
-    @abc.abstractmethod
-    def build(
-        self, descriptor: Descriptor, genotype_example: Genotypes, extras_example: PyTree, *, key: Key
-    ) -> Archive:
-        """An empty archive for ``descriptor``'s space, storing genotypes and extras shaped like the examples.
-
-        ``genotype_example`` is one unbatched genotype; ``extras_example`` is one
-        elite's ``descriptor.features`` (shapes and dtypes; ``{}`` for fixed descriptors).
-        """
-
-
-class EmitterConfig(ComponentConfig):
-    """Configures an emitter; registered under ``qdframe.emitters``."""
-
-    group: ClassVar[str] = "emitters"
-
-    @abc.abstractmethod
-    def build(self, env: Env, batch_size: int) -> Emitter:
-        """Make the emitter for ``env``, proposing ``batch_size`` offspring per generation."""
-
-
-class LoggerConfig(ComponentConfig):
-    """Configures where a run's metrics go; registered under ``qdframe.loggers``."""
-
-    group: ClassVar[str] = "loggers"
-
-    @abc.abstractmethod
-    def build(self, experiment: Experiment, output_dir: Path) -> Logger:
-        """A logger of ``experiment``'s run, writing under ``output_dir`` (the experiment's own).
-
-        Built only for a run with an output directory (without one nothing is
-        logged), before anything compiles: a missing optional package fails here.
-        """
-
-
-class AlgorithmConfig(ComponentConfig):
-    """Configures what an experiment runs; registered under ``qdframe.algorithms``.
-
-    ``unused`` names the `Experiment` fields the algorithm ignores: setting one is
-    refused at validation (PPO has no descriptor, archive or emitter).
-    """
-
-    group: ClassVar[str] = "algorithms"
-    unused: ClassVar[tuple[str, ...]] = ()
-
-    @abc.abstractmethod
-    def run(
-        self,
-        experiment: Experiment,
-        seeds: list[int] | None,
-        *,
-        parallel: int | None,
-        progress: bool,
-        resume: bool,
-        overwrite: bool,
-    ) -> list[RunResult]:
-        """Run ``experiment`` once (``seeds`` ``None``) or once per seed, writing to its ``output_dir``."""
-
-
-CONFIG_BASES: dict[str, type[ComponentConfig]] = {
-    base.group: base
-    for base in (
-        EnvConfig,
-        PolicyConfig,
-        ScorerConfig,
-        DescriptorConfig,
-        ArchiveConfig,
-        EmitterConfig,
-        LoggerConfig,
-        AlgorithmConfig,
-    )
-}
-"""The entry-point group suffix of each protocol and the base its configs derive from."""
+__all__ = [
+    "AlgorithmConfig",
+    "ArchiveConfig",
+    "CONFIG_BASES",
+    "ComponentConfig",
+    "DescriptorConfig",
+    "EmitterConfig",
+    "EnvConfig",
+    "LoggerConfig",
+    "PolicyConfig",
+    "ScorerConfig",
+]

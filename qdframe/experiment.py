@@ -13,10 +13,8 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Union
 
-import equinox as eqx
 import jax
 import yaml
-from jaxtyping import PyTree
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -29,14 +27,13 @@ from pydantic import (
     model_validator,
 )
 
-from .devices import check_batch_splits, population_mesh, replicate
-from .map_elites import MAPElites, QDState
-from .protocols import Archive, Descriptor, Env, Scorer
-from .registry import components, lookup
-from .types import Genotypes, Key, policy_keys, population_size
+from .core.protocols import Env
+from .core.registry import components, lookup
+from .core.types import Key
 
 if TYPE_CHECKING:
-    from .run import RunResult
+    from .core.results import RunResult
+    from .engine.assembly import Assembly
 
 
 def _component(group: str) -> Any:
@@ -62,14 +59,6 @@ def _choice(group: str, default: str) -> Any:
         BeforeValidator(default_name),
         Field(default_factory=lambda: lookup(group, default)()),
     ]
-
-
-class Assembly(eqx.Module):
-    """The built components of an experiment and the state to start the loop from."""
-
-    env: Env
-    algorithm: MAPElites
-    state: QDState
 
 
 class Experiment(BaseModel):
@@ -145,10 +134,8 @@ class Experiment(BaseModel):
         return self
 
     @model_validator(mode="after")
-    def _batch_splits_over_devices(self) -> Experiment:
-        devices = getattr(self.algorithm, "devices", 1) if self.algorithm.name == "map-elites" else 1
-        if isinstance(devices, int):
-            check_batch_splits(self.batch_size, devices)
+    def _the_algorithm_accepts_it(self) -> Experiment:
+        self.algorithm.check(self)
         return self
 
     def differs_from(self, saved: dict[str, Any]) -> list[str]:
@@ -168,7 +155,11 @@ class Experiment(BaseModel):
     def for_seed(self, seed: int) -> Experiment:
         """This experiment with ``seed``, writing to ``output_dir/seed<k>`` (what ``run_seeds`` runs)."""
         output_dir = None if self.output_dir is None else self.output_dir / f"seed{seed}"
-        return self.model_copy(update={"seed": seed, "output_dir": output_dir})
+        return self.replace(seed=seed, output_dir=output_dir)
+
+    def replace(self, **changes: Any) -> Experiment:
+        """This experiment with ``changes`` to its fields, validated again (``model_copy`` would not)."""
+        return type(self).model_validate(self.model_dump() | changes)
 
     @classmethod
     def from_file(cls, path: str | Path) -> Experiment:
@@ -181,39 +172,13 @@ class Experiment(BaseModel):
         return dict(zip(uses, jax.random.split(jax.random.key(self.seed), len(uses)), strict=True))
 
     def build(self, env: Env | None = None) -> Assembly:
-        """Build every component and the initial state (the first population scored).
+        """Build every component and the initial state, as this experiment's algorithm assembles them.
 
         ``env``, if given, is this experiment's env already built: runs that
-        differ only in seed share it, and so share their compiled programs (a
-        Brax task is a static part of every program and compares by identity).
-        Only a MAP-Elites experiment assembles this way.
+        differ only in seed share it, and so share their compiled programs.
+        Only MAP-Elites assembles (`qdframe.engine.assembly.assemble`).
         """
-        if self.algorithm.name != "map-elites":
-            raise ValueError(
-                f"build assembles MAP-Elites; a {self.algorithm.name} experiment runs with run()"
-            )
-        keys = self.keys()
-        env = self.env.build() if env is None else env
-        make_policy = self.policy.build(env)
-        descriptor = _build("descriptor", lambda: self.descriptor.build(env, key=keys["descriptor"]))
-        population = eqx.filter_vmap(make_policy)(jax.random.split(keys["population"], self.batch_size))
-        example = make_policy(keys["population"])
-        scorer = self.scorer.build(env, key=keys["start"])
-        extras_example = features_example(scorer, descriptor, population)
-        archive: Archive = _build(
-            "archive", lambda: self.archive.build(descriptor, example, extras_example, key=keys["archive"])
-        )
-        mesh = population_mesh(self.algorithm.devices, self.batch_size)
-        algorithm = MAPElites(
-            scorer=scorer,
-            descriptor=descriptor,
-            emitter=_build("emitter", lambda: self.emitter.build(env, self.batch_size)),
-            fitness_offset=env.fitness_offset,
-            mesh=mesh,
-        )
-        algorithm, archive, population = replicate((algorithm, archive, population), mesh)
-        state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=keys["run"])
-        return Assembly(env=env, algorithm=algorithm, state=state)
+        return self.algorithm.assemble(self, env)
 
     def run(self, *, progress: bool = True, resume: bool = False, overwrite: bool = False) -> RunResult:
         """Build and run for ``generations``, writing results to ``output_dir`` if set.
@@ -234,7 +199,7 @@ class Experiment(BaseModel):
         resume: bool = False,
         overwrite: bool = False,
     ) -> list[RunResult]:
-        """Run once per seed, ``parallel`` seeds at a time vmapped (default: as many as fit).
+        """Run once per seed, ``parallel`` seeds at a time as one program (default: as many as fit).
 
         Seed ``k`` writes to ``output_dir/seed<k>``; ``resume`` and ``overwrite`` as in `run`.
         """
@@ -245,24 +210,3 @@ class Experiment(BaseModel):
 
 LOGGING_FIELDS = ("loggers",)
 """Experiment fields that say where a run is logged, not what it computes."""
-
-
-def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotypes) -> PyTree:
-    """Shapes and dtypes of one policy's ``descriptor.features``: what an archive keeps per elite.
-
-    Found by tracing ``population``'s scoring (nothing runs). A fixed descriptor
-    keeps no features (``{}``); its scoring, seconds to trace on a Brax task, is skipped.
-    """
-    if not descriptor.learned:
-        return {}
-    keys = policy_keys(jax.random.key(0), population_size(population))
-    features = jax.eval_shape(lambda: descriptor.features(scorer(population, keys=keys)[1]))
-    return jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), features)
-
-
-def _build(field: str, make: Any) -> Any:
-    """Run a component's build, prefixing a failure with the field it came from."""
-    try:
-        return make()
-    except ValueError as error:
-        raise ValueError(f"{field}: {error}") from error

@@ -15,10 +15,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from qdframe.engine.plots import plot_arena
 from qdframe.envs._brax_task import brax_numerics
 from qdframe.envs.ant_maze import AntMazeConfig
 from qdframe.envs.ant_trap import AntTrapConfig
-from qdframe.plots import plot_arena
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "img"
 

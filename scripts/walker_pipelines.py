@@ -45,11 +45,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from qdframe import Experiment
-from qdframe.cli import COMPILE_CACHE, load_raw, use_compile_cache
+from qdframe.app.cli import COMPILE_CACHE, use_compile_cache
+from qdframe.app.sources import load_raw
+from qdframe.core.types import Rollout, policy_keys, population_size
 from qdframe.descriptors.foot_contact import FootContactConfig
 from qdframe.envs.walker2d import Walker2DConfig
 from qdframe.scorers.rollout import RolloutScorer, RolloutScorerConfig
-from qdframe.types import Rollout, policy_keys, population_size
 
 POSTURE = jnp.array([-0.2, -0.3, 0.0, -0.2, -0.3, 0.0])
 """Joint-angle targets of the PD gaits: hips and knees slightly bent, ankles level."""

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from qdframe.types import Evaluation, Rollout, policy_keys
+from qdframe.core.types import Evaluation, Rollout, policy_keys
 
 
 def make_rollout(

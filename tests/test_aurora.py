@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from qdframe import Experiment
-from qdframe.cli import load_raw
-from qdframe.map_elites import run_compiled
-from qdframe.run import run_vmapped, stack_trees
-from qdframe.types import policy_keys, population_size
+from qdframe.app.sources import load_raw
+from qdframe.core.types import policy_keys, population_size
+from qdframe.engine.map_elites import run_compiled
+from qdframe.engine.run import run_vmapped, stack_trees
 
 SMALL_TRAINING = {"epochs": 3, "late_epochs": 1, "steps_per_epoch": 2, "batch_size": 8}
 

@@ -14,11 +14,11 @@ import pytest
 import yaml
 
 from qdframe import Experiment, QDState
+from qdframe.app.cli import main
 from qdframe.archives import CVTArchive
-from qdframe.checkpoint import ResumeError, checkpoints, load_latest, save_checkpoint
-from qdframe.cli import main
-from qdframe.outputs import OutputDirectoryError
-from qdframe.replay import ReplayBuffer
+from qdframe.engine.checkpoint import ResumeError, checkpoints, load_latest, save_checkpoint
+from qdframe.engine.outputs import OutputDirectoryError
+from qdframe.nn.replay import ReplayBuffer
 
 TINY = {
     "env": {"name": "point-maze", "episode_length": 30},
@@ -94,6 +94,8 @@ def test_a_truncated_newest_checkpoint_is_skipped_and_the_run_resumes_from_the_o
         result = experiment.run(progress=False, resume=True)
     assert result.metrics["generation"].tolist() == list(range(1, 9))
     assert_same_run(whole, broken)
+    # the resumed process's time adds to the time the run had taken up to its checkpoint
+    assert np.all(np.diff(result.metrics["seconds"]) >= 0)
 
 
 @pytest.mark.slow

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from qdframe import Experiment
-from qdframe.archive_io import ArchiveFileError, load_archive, save_archive
-from qdframe.cli import apply_override, load_raw, main, preset_names
+from qdframe.app.cli import main, run_names
+from qdframe.app.sources import ConfigError, apply_override, load_raw, parse_seeds, preset_names
+from qdframe.engine.archive_io import ArchiveFileError, load_archive, save_archive
 
 SMALL = {
     "pointmaze-occupancy": ["descriptor.bins=16", "descriptor.samples=500", "archive.centroids=32"],
@@ -100,7 +101,7 @@ def test_a_config_names_a_base_and_changes_only_what_it_gives(tmp_path):
 def test_bases_that_form_a_cycle_are_refused_naming_it(tmp_path):
     (tmp_path / "a.yaml").write_text("base: b.yaml\n")
     (tmp_path / "b.yaml").write_text("base: a.yaml\n")
-    with pytest.raises(SystemExit, match="cycle"):
+    with pytest.raises(ConfigError, match="cycle"):
         load_raw(str(tmp_path / "a.yaml"))
 
 
@@ -114,24 +115,41 @@ def test_overrides_follow_dotted_paths_and_parse_values():
         "policy": {"hidden": [32, 32]},
         "generations": 50,
     }
-    with pytest.raises(SystemExit, match="path=value"):
+    with pytest.raises(ConfigError, match="path=value"):
         apply_override(raw, "generations")
 
 
 def test_unknown_config_names_the_presets():
-    with pytest.raises(SystemExit, match="pointmaze-occupancy"):
+    with pytest.raises(ConfigError, match="pointmaze-occupancy"):
         load_raw("no-such-preset")
 
 
 @pytest.mark.parametrize("command", ["run", "study"])
-def test_a_yaml_syntax_error_is_one_line_naming_the_file_and_line(command, tmp_path):
+def test_a_yaml_syntax_error_is_one_line_naming_the_file_and_line(command, tmp_path, capsys):
     config = tmp_path / "broken.yaml"
     config.write_text("env: {name: point-maze}\nbatch_size: [8\ngenerations: 2\n")
-    with pytest.raises(SystemExit) as exit_:
-        main([command, str(config)])
-    message = str(exit_.value.code)
+    assert main([command, str(config)]) == 2
+    message = capsys.readouterr().err
     assert message.startswith(f"error: {config}:3:") and "invalid YAML" in message
-    assert "\n" not in message
+    assert message.count("\n") == 1
+
+
+def test_config_sources_raise_an_exception_a_caller_can_catch_not_systemexit(tmp_path):
+    for call in (lambda: load_raw(str(tmp_path / "missing.yaml")), lambda: parse_seeds("3-x")):
+        with pytest.raises(ConfigError):
+            call()
+    assert issubclass(ConfigError, ValueError) and not issubclass(ConfigError, SystemExit)
+
+
+def test_configs_with_the_same_file_name_get_distinct_runs(tmp_path):
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "x.yaml").write_text("generations: 2\n")
+    one, other = str(tmp_path / "a" / "x.yaml"), str(tmp_path / "b" / "x.yaml")
+    assert run_names([one, other]) == ["a-x", "b-x"]
+    assert run_names([one, "pointmaze-custom"]) == ["x", "pointmaze-custom"]
+    with pytest.raises(ConfigError, match="given more than once"):
+        run_names([one, one])
 
 
 def test_list_prints_every_component_by_protocol(capsys):

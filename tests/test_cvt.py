@@ -10,7 +10,7 @@ from hypothesis.extra.numpy import arrays
 from pydantic import ValidationError
 
 from qdframe.archives.cvt import CVTArchiveConfig
-from qdframe.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
+from qdframe.core.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
 from qdframe.descriptors.occupancy import OccupancyConfig
 
 from helpers import equations, primitive_names

@@ -13,13 +13,13 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from pydantic import ValidationError
 
+from qdframe.core.spaces import Box, Simplex
 from qdframe.descriptors.foot_contact import FootContact, FootContactConfig
 from qdframe.descriptors.last_position import LastPosition
 from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
 from qdframe.descriptors.random import RandomNiche
 from qdframe.descriptors.snapshots import Snapshots, SnapshotsConfig
 from qdframe.envs.point_maze import PointMaze
-from qdframe.spaces import Box, Simplex
 
 from helpers import describe, make_rollout, prefix_mask, primitive_names
 
@@ -228,7 +228,9 @@ def test_foot_contact_lies_in_the_unit_box(feet, lengths):
 
 
 def test_foot_contact_needs_a_task_that_records_feet():
-    with pytest.raises(ValueError, match="records no 'feet'.*walker2d"):
+    with pytest.raises(
+        ValueError, match=r"records no 'feet' contacts for foot-contact \(its rollouts' extras: position"
+    ):
         FootContactConfig().build(PointMaze(), key=KEY)
 
 

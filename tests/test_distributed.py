@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qdframe.cli import main
+from qdframe.app.cli import main
 
 SETTINGS = (
     "algorithm.name=map-elites",
@@ -110,7 +110,7 @@ import sys
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
-from qdframe.distributed import initialize, local
+from qdframe.engine.distributed import initialize, local
 initialize(sys.argv[2], int(sys.argv[4]), int(sys.argv[6]))
 mesh = Mesh(np.asarray(jax.devices()), ("process",))
 values = np.arange(6.0).reshape(2, 3)

@@ -12,8 +12,8 @@ import numpy as np
 
 from qdframe import Experiment
 from qdframe.archives import UnstructuredArchive
-from qdframe.experiment import features_example
-from qdframe.map_elites import MAPElites
+from qdframe.engine.assembly import features_example
+from qdframe.engine.map_elites import MAPElites
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 

@@ -10,10 +10,10 @@ import pytest
 
 from qdframe import Emitter
 from qdframe.archives import CVTArchive
+from qdframe.core.registry import components, lookup
 from qdframe.emitters import Mixture, PGAMEConfig
 from qdframe.emitters.iso_line import IsoLine
 from qdframe.policies.mlp import MLPPolicy
-from qdframe.registry import components, lookup
 
 from helpers import make_evaluation, make_rollout, prefix_mask
 

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from qdframe import Experiment
-from qdframe.cli import apply_override, load_raw, main
+from qdframe.app.cli import main
+from qdframe.app.sources import apply_override, format_validation_error, load_raw
 
 
 def problems(config: dict) -> list[dict]:
@@ -193,3 +194,10 @@ def test_the_readmes_device_override_validates_on_a_preset():
     raw = load_raw("pointmaze-occupancy")
     apply_override(raw, "algorithm.devices=all")
     assert Experiment.model_validate(raw).algorithm.devices == "all"
+
+
+def test_a_batch_that_does_not_split_over_the_devices_names_the_two_numbers_not_the_whole_config():
+    with pytest.raises(ValidationError) as error:
+        Experiment.model_validate({"batch_size": 7, "algorithm": {"devices": 2}})
+    message = format_validation_error(error.value)
+    assert "7" in message and "2" in message and "(got {" not in message

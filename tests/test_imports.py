@@ -8,8 +8,8 @@ import matplotlib
 matplotlib.use("svg")
 import sys, tempfile, pathlib
 import numpy as np
-import qdframe, qdframe.plots, qdframe.report
-qdframe.plots.plot_progress(
+import qdframe, qdframe.engine.plots, qdframe.analysis.report
+qdframe.engine.plots.plot_progress(
     {"generation": np.arange(3), "max_fitness": np.zeros(3), "coverage": np.ones(3)},
     -30.0,
     pathlib.Path(tempfile.mkdtemp()) / "progress.png",

@@ -11,15 +11,15 @@ import pytest
 from pydantic import ValidationError
 
 from qdframe import Experiment
-from qdframe.cli import main
+from qdframe.app.cli import main
+from qdframe.app.study import StudySpec, plan, reconcile
+from qdframe.core.protocols import Logger
+from qdframe.core.registry import components
+from qdframe.engine.metrics_log import RunLog
+from qdframe.engine.outputs import claim_output
 from qdframe.loggers import MissingPackageError, TensorBoardLoggerConfig, WandbLoggerConfig
 from qdframe.loggers._base import scalar_rows
 from qdframe.loggers.wandb import run_id
-from qdframe.metrics_log import RunLog
-from qdframe.outputs import claim_output
-from qdframe.protocols import Logger
-from qdframe.registry import components
-from qdframe.study import StudySpec, plan, reconcile
 
 TINY = {
     "env": {"name": "point-maze", "episode_length": 30},

@@ -10,12 +10,12 @@ import pytest
 
 from qdframe import Emitter, Experiment, MAPElites
 from qdframe.archives import NEW_NICHE, CVTArchive
-from qdframe.cvt import kmeans_centroids
+from qdframe.core.cvt import kmeans_centroids
+from qdframe.core.spaces import Box
+from qdframe.core.types import policy_keys, population_size
 from qdframe.emitters import IsoLine
-from qdframe.experiment import features_example
-from qdframe.map_elites import run_compiled
-from qdframe.spaces import Box
-from qdframe.types import policy_keys, population_size
+from qdframe.engine.assembly import features_example
+from qdframe.engine.map_elites import run_compiled
 
 EXPERIMENT = Experiment.model_validate(
     {

@@ -6,7 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from qdframe.cli import main
+from qdframe.app.cli import main
+from qdframe.core.types import policy_keys, population_size
 from qdframe.descriptors.foot_contact import FootContactConfig
 from qdframe.envs._brax_task import brax_numerics
 from qdframe.envs.ant_maze import AntMazeConfig, AntMazeNoJumpConfig
@@ -14,7 +15,6 @@ from qdframe.envs.ant_trap import AntTrapConfig
 from qdframe.envs.walker2d import Walker2DConfig
 from qdframe.policies.mlp import MLPConfig
 from qdframe.scorers.rollout import RolloutScorerConfig
-from qdframe.types import policy_keys, population_size
 
 from helpers import describe
 

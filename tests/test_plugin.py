@@ -25,10 +25,10 @@ import pytest
 from jaxtyping import install_import_hook
 
 from qdframe.archives import CVTArchive
+from qdframe.core.protocols import Descriptor
+from qdframe.core.spaces import Box
+from qdframe.core.types import Rollout
 from qdframe.envs.point_maze import PointMazeConfig
-from qdframe.protocols import Descriptor
-from qdframe.spaces import Box
-from qdframe.types import Rollout
 
 from helpers import describe, make_evaluation
 
@@ -187,3 +187,19 @@ def test_run_without_plugin_fails_validation(tmp_path: Path) -> None:
     for known in ("occupancy", "last-position", "snapshots", "random"):
         assert known in done.stderr, done.stderr
     assert not (out / "metrics.csv").exists()
+
+
+def test_a_plugin_that_fails_to_load_is_skipped_with_a_warning_naming_it(tmp_path: Path) -> None:
+    """Its import error must not take ``import qdframe`` or the other components with it."""
+    (tmp_path / "broken_plugin.py").write_text(
+        "raise ImportError('a dependency of broken_plugin is missing')\n"
+    )
+    info = tmp_path / "broken_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[qdframe.descriptors]\nbroken = broken_plugin:BrokenConfig\n")
+    listing = _qdframe(["list"], cwd=tmp_path, pythonpath=tmp_path)
+    assert listing.returncode == 0, listing.stderr
+    assert "skipping the descriptor 'broken' (broken_plugin:BrokenConfig)" in listing.stderr
+    assert "a dependency of broken_plugin is missing" in listing.stderr
+    assert {"occupancy", "last-position"} <= set(_listed(listing.stdout, "descriptors"))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from qdframe.envs.point_maze import PointMaze
-from qdframe.layers import linear
+from qdframe.nn.layers import linear
 from qdframe.policies.mlp import MLPConfig, MLPPolicy
 
 

@@ -20,10 +20,10 @@ import pytest
 from jax.sharding import NamedSharding, PartitionSpec
 
 from qdframe import Experiment
-from qdframe.devices import shard_seeds
-from qdframe.map_elites import run_compiled
-from qdframe.replay import ReplayBuffer
-from qdframe.run import run_mapped, stack_trees
+from qdframe.engine.devices import shard_seeds
+from qdframe.engine.map_elites import run_compiled
+from qdframe.engine.run import run_mapped, stack_trees
+from qdframe.nn.replay import ReplayBuffer
 
 ISO_LINE = {
     "env": {"name": "point-maze", "episode_length": 40},

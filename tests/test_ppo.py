@@ -13,9 +13,10 @@ from pydantic import ValidationError
 from qdframe import Experiment
 from qdframe.algorithms._brax_compat import MISSING, brax_numpy, replicated_shim
 from qdframe.algorithms.ppo import COLUMNS_ADDED, plan_budget
-from qdframe.cli import load_raw, main
+from qdframe.app.cli import main
+from qdframe.app.sources import load_raw
+from qdframe.engine.metrics_log import METRIC_COLUMNS
 from qdframe.envs.point_maze import PointMazeConfig
-from qdframe.metrics_log import METRIC_COLUMNS
 
 TINY_PPO = {"num_envs": 8, "minibatch_size": 8, "num_minibatches": 2, "unroll_length": 5}
 """One training step: 8 x 2 x 5 = 80 transitions."""
@@ -145,8 +146,8 @@ def test_the_best_policy_file_scores_the_best_fitness_of_the_run(tmp_path):
     from brax.training.agents.ppo import networks
 
     from qdframe.algorithms.ppo import BraxPolicy, _score
-    from qdframe.archive_io import load_tree
-    from qdframe.outputs import run_scorer
+    from qdframe.engine.archive_io import load_tree
+    from qdframe.engine.outputs import run_scorer
 
     raw = load_raw("pointmaze-ppo") | {"generations": 4, "batch_size": 8, "output_dir": str(tmp_path)}
     raw["env"] = raw["env"] | {"episode_length": 30}

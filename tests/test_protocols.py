@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from qdframe import Archive, Descriptor, Emitter, Env, Scorer
+from qdframe.core.registry import RegistryError, components, lookup
+from qdframe.core.spaces import AbstractSpace
+from qdframe.core.types import Rollout
 from qdframe.descriptors.occupancy import Occupancy
-from qdframe.registry import RegistryError, components, lookup
-from qdframe.spaces import AbstractSpace
-from qdframe.types import Rollout
 
 KEY = jax.random.key(0)
 ENV = lookup("envs", "point-maze")().build()

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from qdframe.replay import ReplayBuffer, Transitions
+from qdframe.nn.replay import ReplayBuffer, Transitions
 
 from helpers import make_rollout
 

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from scipy.stats import mannwhitneyu
 
-from qdframe.cli import main
-from qdframe.report import (
+from qdframe.analysis.report import (
     PAPER_METHODS,
     PAPER_TASKS,
     ReportError,
@@ -27,6 +26,7 @@ from qdframe.report import (
     versus_table,
     write_report,
 )
+from qdframe.app.cli import main
 
 QD_COLUMNS = ("generation", "max_fitness", "mean_fitness", "qd_score", "coverage", "rejected", "seconds")
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -51,13 +51,17 @@ PPO_RUNS = {
 }
 
 
-def write_run(directory, seed, columns, rows, *, algorithm="map-elites"):
+DESCRIPTORS = {"pointmaze-occupancy": "occupancy", "pointmaze-custom": "last-position"}
+"""What the test's QD methods ran; the variant's descriptor (a plugin's) is none of the paper's."""
+
+
+def write_run(directory, seed, columns, rows, *, algorithm="map-elites", descriptor="mean-position"):
     directory.mkdir(parents=True)
     config = {
         "algorithm": {"name": algorithm},
         "env": {"name": "point-maze", "episode_length": 200},
         "seed": seed,
-    }
+    } | ({} if algorithm == "ppo" else {"descriptor": {"name": descriptor}})
     (directory / "config.json").write_text(json.dumps(config))
     with (directory / "metrics.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
@@ -66,17 +70,17 @@ def write_run(directory, seed, columns, rows, *, algorithm="map-elites"):
     (directory / ("policy.npz" if algorithm == "ppo" else "archive.npz")).touch()  # finished
 
 
-def write_qd_run(directory, seed, best, mean, qd_score, coverage, seconds):
+def write_qd_run(directory, seed, best, mean, qd_score, coverage, seconds, descriptor="mean-position"):
     rows = [[g + 1, b, mean - 10 + g, qd_score, coverage, 0.0, seconds] for g, b in enumerate(best)]
     rows[-1][2] = mean
-    write_run(directory, seed, QD_COLUMNS, rows)
+    write_run(directory, seed, QD_COLUMNS, rows, descriptor=descriptor)
 
 
 def make_study(root):
     """Two QD methods of seed directories, one labelled by method.txt, and PPO: eight runs."""
     for method, seeds in QD_RUNS.items():
         for seed, numbers in seeds.items():
-            write_qd_run(root / "study" / method / f"seed{seed}", seed, *numbers)
+            write_qd_run(root / "study" / method / f"seed{seed}", seed, *numbers, DESCRIPTORS[method])
     (root / "study" / "tuned").mkdir(parents=True)
     (root / "study" / "tuned" / "method.txt").write_text("  pointmaze-variant\n")
     for seed, numbers in UNMAPPED.items():
@@ -222,8 +226,21 @@ def test_the_paper_beside_each_table_with_the_difference(study):
     assert set(paper["solved"]) == set(paper["best"]) == set(PAPER_METHODS.values())
     assert all(set(tasks) == set(PAPER_TASKS.values()) for tasks in paper["best"].values())
     assert all(set(methods) == set(PAPER_METHODS.values()) for methods in paper["key_figures"].values())
-    assert paper_method("pointmaze-pga-occupancy") == "CVT-ME, Occupancy"
-    assert paper_method("ant-maze-nojump-ppo") == "PPO" and paper_method("walker2d-smoke") is None
+    # the paper's row of a method is what its runs ran, whatever the label says
+    assert study.paper_methods == {
+        "pointmaze-occupancy": "CVT-ME, Occupancy",
+        "pointmaze-custom": "ME, Custom",
+        "pointmaze-ppo": "PPO",
+        "pointmaze-variant": None,
+    }
+    occupancy, custom = (
+        study.runs_of("pointmaze-occupancy", "point-maze")[0],
+        study.runs_of("pointmaze-custom", "point-maze")[0],
+    )
+    assert (
+        paper_method([occupancy, occupancy]) == "CVT-ME, Occupancy"
+        and paper_method([occupancy, custom]) is None
+    )
     solved = solved_table(study, paper)
     assert solved.columns == ("method", "point-maze", "point-maze (paper)", "point-maze (diff, pp)")
     rows = {row[0]: row[1:] for row in solved.rows}

@@ -5,10 +5,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from qdframe.core.types import policy_keys, population_size
 from qdframe.envs.point_maze import PointMaze
 from qdframe.policies.mlp import MLPPolicy
 from qdframe.scorers.rollout import RolloutScorer
-from qdframe.types import policy_keys, population_size
 
 
 def population(n, *, key, hidden=(8,)):

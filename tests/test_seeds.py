@@ -1,13 +1,17 @@
 """Multi-seed runs: seeds side by side give each seed's own run, and a summary over seeds."""
 
 import json
+import time
 
 import jax
 import numpy as np
 import pytest
 
-from qdframe import Experiment
-from qdframe.cli import main, parse_seeds
+from qdframe import Experiment, RunResult
+from qdframe.analysis.summary import write_summary
+from qdframe.app.cli import main
+from qdframe.app.sources import ConfigError, parse_seeds
+from qdframe.engine.plots import solved_lines
 
 SMALL = {
     "env": {"name": "point-maze", "episode_length": 30},
@@ -24,14 +28,18 @@ def test_seed_lists_and_ranges():
     assert parse_seeds("0-3") == [0, 1, 2, 3]
     assert parse_seeds("1,4-5,9") == [1, 4, 5, 9]
     for bad in ("a-b", "3,3", "-1", ""):
-        with pytest.raises(SystemExit):
+        with pytest.raises(ConfigError, match="--seeds"):
             parse_seeds(bad)
 
 
 @pytest.mark.slow
 def test_seeds_run_together_match_seeds_run_alone(tmp_path):
     experiment = Experiment.model_validate(SMALL | {"output_dir": str(tmp_path)})
+    begin = time.perf_counter()
     together = experiment.run_seeds([3, 5], parallel=2, progress=False)
+    wall = time.perf_counter() - begin
+    # each seed's seconds are its share of the wall time, so that seconds / generation is its cost
+    assert all(0 < run.metrics["seconds"][-1] <= wall / 2 for run in together)
     alone = [Experiment.model_validate(SMALL | {"seed": seed}).run(progress=False) for seed in (3, 5)]
     for joint, single in zip(together, alone, strict=True):
         np.testing.assert_allclose(joint.metrics["max_fitness"], single.metrics["max_fitness"], rtol=1e-5)
@@ -106,7 +114,7 @@ def test_seed_batches_are_split_evenly_over_the_devices():
     # conftest shows JAX two CPU devices.
     import jax
 
-    from qdframe.devices import devices_for, shard_seeds
+    from qdframe.engine.devices import devices_for, shard_seeds
 
     assert len(jax.devices()) == 2
     assert [devices_for(seeds) for seeds in (1, 2, 3, 4)] == [1, 2, 1, 2]
@@ -128,3 +136,21 @@ def test_seed_batches_share_one_built_env(monkeypatch):
     results = Experiment.model_validate(tiny).run_seeds([0, 1, 2], progress=False)
     assert len(results) == 3
     assert len(builds) == 1
+
+
+def test_a_summary_over_tasks_draws_each_methods_own_solved_line(tmp_path, monkeypatch):
+    def result(threshold: float) -> RunResult:
+        metrics = {name: np.zeros(2) for name in ("max_fitness", "coverage", "qd_score")}
+        return RunResult(
+            state=None,
+            metrics=metrics | {"generation": np.arange(1, 3)},
+            solved_threshold=threshold,
+            output_dir=None,
+        )
+
+    drawn = {}
+    monkeypatch.setattr("qdframe.analysis.summary.plot_best_over_seeds", lambda c, t, p: drawn.update(t))
+    write_summary(tmp_path, {"maze": ([0], [result(-30.0)]), "walker": ([0], [result(800.0)])})
+    assert drawn == {"maze": -30.0, "walker": 800.0}
+    assert solved_lines(drawn) == [(-30.0, "solved (-30): maze"), (800.0, "solved (800): walker")]
+    assert solved_lines({"a": -30.0, "b": -30.0}) == solved_lines(-30.0) == [(-30.0, "solved (-30)")]

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from qdframe import Experiment, load_run
-from qdframe.cli import load_raw, main
-from qdframe.finished_run import FinishedRunError
+from qdframe.analysis.finished_run import FinishedRunError
+from qdframe.app.cli import main
+from qdframe.app.sources import load_raw
 
 pytestmark = pytest.mark.slow  # every test opens a run finished end to end
 SMALL_RUN = {

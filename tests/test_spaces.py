@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from qdframe.archives import CVTArchiveConfig, GridArchiveConfig
+from qdframe.core.spaces import Box, Simplex, Unbounded
 from qdframe.descriptors import AbstractFixedDescriptor
-from qdframe.spaces import Box, Simplex, Unbounded
 
 KEY = jax.random.key(0)
 GENOTYPE = {"w": jnp.zeros(2)}

@@ -9,8 +9,9 @@ import pytest
 import yaml
 from pydantic import ValidationError
 
-from qdframe.cli import main
-from qdframe.study import LABEL, PLAN, StudyError, StudySpec, finished, plan, run_study, shard
+from qdframe.app.cli import main
+from qdframe.app.sources import ConfigError
+from qdframe.app.study import LABEL, PLAN, StudyError, StudySpec, finished, plan, run_study, shard
 
 TINY = {
     "generations": 4,
@@ -132,8 +133,8 @@ def test_the_study_command_runs_a_shard(tmp_path, capsys):
         p.parent.relative_to(tmp_path / "study").as_posix() for p in (tmp_path / "study").rglob("archive.npz")
     )
     assert made == ["point-maze/custom/seed1"]
-    with pytest.raises(SystemExit, match="i/n"):
-        main(["study", str(path), "--shard", "2/2"])
+    assert main(["study", str(path), "--shard", "2/2"]) == 2
+    assert "--shard expects i/n" in capsys.readouterr().err
 
 
 def test_the_shipped_studies_plan_without_error():
@@ -168,3 +169,28 @@ def test_the_shipped_studies_plan_without_error():
 def cpu_group(groups, method):
     [group] = [group for group in groups if group.method == method]
     return group
+
+
+def test_a_missing_study_file_is_one_line_and_exit_status_2(tmp_path, capsys):
+    assert main(["study", str(tmp_path / "missing.yaml")]) == 2
+    assert (
+        capsys.readouterr().err
+        == f"error: cannot read the study file {tmp_path / 'missing.yaml'}: No such file or directory\n"
+    )
+
+
+def test_a_python_caller_gets_exceptions_not_systemexit(tmp_path):
+    with pytest.raises(ValidationError, match="--seeds expects"):
+        spec(tmp_path, seeds="0-x")
+    broken = spec(tmp_path, methods=[{"name": "gone", "config": str(tmp_path / "missing.yaml")}])
+    with pytest.raises(ConfigError, match="neither a file nor a preset"):
+        run_study(broken, progress=False)
+
+
+def test_the_study_validates_each_run_as_it_will_run(tmp_path):
+    """The study's output_dir is set on each run: loggers without csv are refused there, not at the end."""
+    methods = [
+        {"name": "custom", "config": "pointmaze-custom", "set": {"loggers": [{"name": "tensorboard"}]}}
+    ]
+    with pytest.raises(StudyError, match="(?s)method custom.*loggers.*must include the csv logger"):
+        plan(spec(tmp_path, methods=methods))

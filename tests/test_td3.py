@@ -12,12 +12,11 @@ import pytest
 
 from qdframe import Experiment
 from qdframe.archives import CVTArchive
-from qdframe.emitters.mixture import split_batch
 from qdframe.emitters.pga_me import PGAMEConfig
 from qdframe.emitters.td3 import TD3, TD3Config, TD3State, TwinCritic, soft_update, value_loss
 from qdframe.envs.point_maze import PointMaze
+from qdframe.nn.replay import ReplayBuffer, Transitions
 from qdframe.policies.mlp import MLPPolicy
-from qdframe.replay import ReplayBuffer, Transitions
 
 from helpers import make_evaluation, make_rollout
 
@@ -109,12 +108,6 @@ def test_policy_gradient_offspring_climb_the_critic(archive):
     parents = archive.genotypes
     assert jax.tree.leaves(offspring)[0].shape[0] == 4  # 3 improved elites and the greedy actor
     assert float(jnp.max(mean_reward(parents))) < float(jnp.min(mean_reward(offspring)[:3]))
-
-
-def test_the_batch_is_split_by_proportion_exactly():
-    assert split_batch(128, (0.5, 0.5)) == (64, 64)
-    assert split_batch(10, (1.0, 2.0)) == (3, 7)
-    assert sum(split_batch(127, (0.3, 0.3, 0.4))) == 127
 
 
 def test_pga_me_gives_the_ga_the_floor_of_its_share_as_qdax_does():

@@ -19,9 +19,9 @@ from qdframe.archives import (
     UnstructuredArchive,
     UnstructuredArchiveConfig,
 )
+from qdframe.core.protocols import Archive
+from qdframe.core.spaces import Unbounded
 from qdframe.descriptors import AbstractFixedDescriptor
-from qdframe.protocols import Archive
-from qdframe.spaces import Unbounded
 
 GENOTYPE = {"w": jnp.zeros(3)}
 

@@ -1,4 +1,4 @@
-"""MAP-Elites, the default algorithm: the loop of `qdframe.map_elites` over the experiment's components."""
+"""MAP-Elites, the default algorithm: `qdframe.engine`'s loop over the experiment's components."""
 
 from __future__ import annotations
 
@@ -6,18 +6,22 @@ from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, PositiveInt
 
-from ..config import AlgorithmConfig
+from ..core.config import AlgorithmConfig
+from ..core.protocols import Env
+from ..core.results import RunResult
+from ..engine.assembly import Assembly, assemble
+from ..engine.devices import check_batch_splits
+from ..engine.run import run_experiment, run_seeds
 
 if TYPE_CHECKING:
     from ..experiment import Experiment
-    from ..run import RunResult
 
 
 class MAPElitesConfig(AlgorithmConfig):
     """MAP-Elites with the experiment's scorer, descriptor, archive and emitter.
 
     ``devices`` share each generation's batch: each scores and describes its
-    part, and every one keeps the whole archive (`qdframe.devices.population_mesh`).
+    part, and every one keeps the whole archive (`qdframe.engine.devices.population_mesh`).
     ``all`` takes every device of every process; the batch size must divide evenly.
     """
 
@@ -25,6 +29,15 @@ class MAPElitesConfig(AlgorithmConfig):
     devices: PositiveInt | Literal["all"] = Field(
         default=1, description="devices sharing each generation's batch, or all of them"
     )
+
+    def check(self, experiment: Experiment) -> None:
+        """Each device's share of the batch is whole."""
+        if isinstance(self.devices, int):
+            check_batch_splits(experiment.batch_size, self.devices)
+
+    def assemble(self, experiment: Experiment, env: Env | None) -> Assembly:
+        """The components and initial state of `qdframe.engine.assembly.assemble`."""
+        return assemble(experiment, env)
 
     def run(
         self,
@@ -36,9 +49,7 @@ class MAPElitesConfig(AlgorithmConfig):
         resume: bool,
         overwrite: bool,
     ) -> list[RunResult]:
-        """One run, or one per seed with seeds side by side (`qdframe.run.run_seeds`)."""
-        from ..run import run_experiment, run_seeds
-
+        """One run, or one per seed with seeds side by side (`qdframe.engine.run.run_seeds`)."""
         if seeds is None:
             return [run_experiment(experiment, progress=progress, resume=resume, overwrite=overwrite)]
         return run_seeds(

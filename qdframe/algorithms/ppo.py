@@ -24,15 +24,15 @@ from jaxtyping import Array, Float, PyTree
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 from tqdm.auto import tqdm
 
-from ..config import AlgorithmConfig
-from ..distributed import DistributedError
+from ..core.config import AlgorithmConfig
+from ..engine.distributed import DistributedError
 from ._brax_compat import brax_numpy, replicated_shim
 
 if TYPE_CHECKING:
+    from ..core.protocols import Env, Scorer
+    from ..core.results import RunResult
+    from ..core.types import Fitness, Rollout
     from ..experiment import Experiment
-    from ..protocols import Env, Scorer
-    from ..run import RunResult
-    from ..types import Fitness, Rollout
 
 COLUMNS_ADDED = ("fitness", "transitions")
 """PPO's columns after the QD ones: this evaluation's fitness and the transitions trained on so far."""
@@ -173,9 +173,9 @@ class PPOConfig(AlgorithmConfig):
     def _run(self, experiment: Experiment, env: Env, *, progress: bool, overwrite: bool) -> RunResult:
         from brax.training.agents.ppo import train
 
-        from ..metrics_log import METRIC_COLUMNS, RunLog
-        from ..outputs import claim_output, run_scorer
-        from ..run import RunResult
+        from ..core.results import RunResult
+        from ..engine.metrics_log import METRIC_COLUMNS, RunLog
+        from ..engine.outputs import claim_output, run_scorer
 
         log = RunLog(experiment)
         claim_output(experiment, resume=False, overwrite=overwrite)
@@ -246,7 +246,7 @@ class PPOConfig(AlgorithmConfig):
 
 def _score(scorer: Scorer, policy: BraxPolicy) -> tuple[Fitness, Rollout]:
     """``scorer`` on the one policy: its fitness (shape ``(1,)``) and `Rollout`, as every replay scores."""
-    from ..outputs import replay
+    from ..engine.outputs import replay
 
     return replay(scorer, jax.tree.map(lambda leaf: leaf[None], policy))
 
@@ -256,9 +256,9 @@ def _write_results(
 ) -> None:
     """``policy.npz`` (final parameters), ``best-policy.npz`` (the best evaluation's), ``progress.png``,
     and ``arena.png`` with the best policy's path."""
-    from ..archive_io import save_tree
-    from ..outputs import episode_path, has_arena
-    from ..plots import plot_arena, plot_progress
+    from ..engine.archive_io import save_tree
+    from ..engine.outputs import episode_path, has_arena
+    from ..engine.plots import plot_arena, plot_progress
 
     save_tree(out / "policy.npz", params)
     save_tree(out / "best-policy.npz", best.params)

@@ -10,8 +10,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int, PyTree
 
-from ..protocols import Archive
-from ..types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
+from ..core.protocols import Archive
+from ..core.types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
 
 NOT_ADDED, IMPROVED, NEW_NICHE = 0, 1, 2
 
@@ -57,7 +57,7 @@ class AbstractTessellatedArchive(eqx.Module):
 
         The improvement is the fitness minus the niche's elite's before the batch,
         the fitness itself for an empty niche, and 0 for a non-finite candidate
-        (`qdframe.types.Improvement`). ``extras`` (``None``: none) go with the
+        (`qdframe.core.types.Improvement`). ``extras`` (``None``: none) go with the
         admitted candidates.
         """
         batch = fitness.shape[0]

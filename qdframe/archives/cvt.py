@@ -8,10 +8,10 @@ import equinox as eqx
 from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveInt, model_validator
 
-from ..config import ArchiveConfig
-from ..cvt import RecallTarget, Search, dirichlet_centroids, kmeans_centroids, nearest_centroid
-from ..protocols import Descriptor
-from ..types import Descriptors, Genotypes, Key
+from ..core.config import ArchiveConfig
+from ..core.cvt import RecallTarget, Search, dirichlet_centroids, kmeans_centroids, nearest_centroid
+from ..core.protocols import Descriptor
+from ..core.types import Descriptors, Genotypes, Key
 from ._base import AbstractTessellatedArchive, empty_storage
 
 

@@ -10,9 +10,9 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveInt
 
-from ..config import ArchiveConfig
-from ..protocols import Descriptor
-from ..types import Descriptors, Genotypes, Key
+from ..core.config import ArchiveConfig
+from ..core.protocols import Descriptor
+from ..core.types import Descriptors, Genotypes, Key
 from ._base import AbstractTessellatedArchive, empty_storage
 
 

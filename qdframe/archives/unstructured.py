@@ -1,7 +1,7 @@
 """The unstructured archive of AURORA: elites kept by their distance to each other, not by cells.
 
 No tessellation is fixed before the run, so it serves any descriptor space, an
-unbounded learned latent (`qdframe.spaces.Unbounded`) in particular: it only
+unbounded learned latent (`qdframe.core.spaces.Unbounded`) in particular: it only
 needs the number of descriptor coordinates.
 """
 
@@ -15,9 +15,9 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int, PyTree
 from pydantic import Field, PositiveInt, model_validator
 
-from ..config import ArchiveConfig
-from ..protocols import Descriptor
-from ..types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
+from ..core.config import ArchiveConfig
+from ..core.protocols import Descriptor
+from ..core.types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
 from ._base import (
     IMPROVED,
     NEW_NICHE,

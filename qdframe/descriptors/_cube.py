@@ -14,7 +14,7 @@ from typing import Literal, TypeAlias
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ..types import Bounds
+from ..core.types import Bounds
 
 Squash: TypeAlias = Literal["all", "unbounded", "none"]
 """Where ``tanh`` applies: every coordinate, the unbounded ones (the others mapped affinely), none."""

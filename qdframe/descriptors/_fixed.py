@@ -8,9 +8,9 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Int
 
-from ..protocols import Archive
-from ..spaces import AbstractSpace
-from ..types import Descriptors, Evaluation, Key, Rollout
+from ..core.protocols import Archive
+from ..core.spaces import AbstractSpace
+from ..core.types import Descriptors, Evaluation, Key, Rollout
 
 
 class AbstractFixedDescriptor(eqx.Module):

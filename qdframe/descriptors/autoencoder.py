@@ -11,11 +11,11 @@ import optax
 from jaxtyping import Array, Bool, Float, Int, PyTree
 from pydantic import Field, NonNegativeInt, PositiveFloat, PositiveInt
 
-from ..config import DescriptorConfig
-from ..optimise import adam_step
-from ..protocols import Archive, Env
-from ..spaces import Unbounded
-from ..types import Descriptors, Evaluation, Key, Keys, Rollout
+from ..core.config import DescriptorConfig
+from ..core.protocols import Archive, Env
+from ..core.spaces import Unbounded
+from ..core.types import Descriptors, Evaluation, Key, Keys, Rollout
+from ..nn.optimise import adam_step
 from ._autoencoders import AbstractAutoencoder, LSTMAutoencoder, MLPAutoencoder
 
 Inputs = Literal["observations", "observations-and-position", "position"]

@@ -7,10 +7,10 @@ from typing import Literal
 import jax
 import jax.numpy as jnp
 
-from ..config import DescriptorConfig
-from ..protocols import Env
-from ..spaces import Box
-from ..types import Descriptors, Key, Keys, Rollout
+from ..core.config import DescriptorConfig
+from ..core.protocols import Env
+from ..core.spaces import Box
+from ..core.types import Descriptors, Key, Keys, Rollout
 from ._fixed import AbstractFixedDescriptor
 
 
@@ -42,9 +42,10 @@ class FootContactConfig(DescriptorConfig):
     def build(self, env: Env, *, key: Key) -> FootContact:
         """The descriptor for the task's recorded feet, each in [0, 1]."""
         if "feet" not in env.rollout_extras:
+            recorded = ", ".join(env.rollout_extras) or "nothing"
             raise ValueError(
-                f"task {type(env).__name__} records no 'feet' contacts for foot-contact; "
-                "tasks that do: walker2d"
+                f"task {type(env).__name__} records no 'feet' contacts for foot-contact (its rollouts' "
+                f"extras: {recorded}); foot-contact needs a task whose rollouts record 'feet'"
             )
         feet = jax.eval_shape(env.reset, key).info["feet"].shape[0]
         return FootContact(space=Box(jnp.zeros(feet), jnp.ones(feet)))

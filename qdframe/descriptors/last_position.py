@@ -6,10 +6,10 @@ from typing import Literal
 
 import jax.numpy as jnp
 
-from ..config import DescriptorConfig
-from ..protocols import Env
-from ..spaces import Box
-from ..types import Descriptors, Key, Keys, Rollout
+from ..core.config import DescriptorConfig
+from ..core.protocols import Env
+from ..core.spaces import Box
+from ..core.types import Descriptors, Key, Keys, Rollout
 from ._fixed import AbstractFixedDescriptor
 
 

@@ -20,11 +20,11 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 from pydantic import Field, PositiveInt, model_validator
 
-from ..config import DescriptorConfig
-from ..cvt import RecallTarget, Search, kmeans_centroids, nearest_centroid
-from ..protocols import Env
-from ..spaces import Simplex
-from ..types import Bounds, Descriptors, Key, Keys, Rollout
+from ..core.config import DescriptorConfig
+from ..core.cvt import RecallTarget, Search, kmeans_centroids, nearest_centroid
+from ..core.protocols import Env
+from ..core.spaces import Simplex
+from ..core.types import Bounds, Descriptors, Key, Keys, Rollout
 from ._cube import Squash, checked_bounds, to_cube
 from ._fixed import AbstractFixedDescriptor
 

@@ -8,10 +8,10 @@ import jax
 import jax.numpy as jnp
 from pydantic import PositiveInt
 
-from ..config import DescriptorConfig
-from ..protocols import Env
-from ..spaces import Box
-from ..types import Descriptors, Key, Keys, Rollout
+from ..core.config import DescriptorConfig
+from ..core.protocols import Env
+from ..core.spaces import Box
+from ..core.types import Descriptors, Key, Keys, Rollout
 from ._fixed import AbstractFixedDescriptor
 
 

@@ -9,10 +9,10 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 from pydantic import Field, PositiveInt
 
-from ..config import DescriptorConfig
-from ..protocols import Env
-from ..spaces import Box
-from ..types import Bounds, Descriptors, Key, Keys, Rollout
+from ..core.config import DescriptorConfig
+from ..core.protocols import Env
+from ..core.spaces import Box
+from ..core.types import Bounds, Descriptors, Key, Keys, Rollout
 from ._cube import Squash, checked_bounds, to_cube
 from ._fixed import AbstractFixedDescriptor
 

@@ -1,7 +1,7 @@
 """Emitters (the `Emitter` protocol)."""
 
 from .iso_line import IsoLine, IsoLineConfig
-from .mixture import Mixture, split_batch
+from .mixture import Mixture
 from .pga_me import PGAMEConfig
 from .td3 import TD3, QNetwork, TD3Config, TD3State, TwinCritic
 
@@ -15,5 +15,4 @@ __all__ = [
     "TD3Config",
     "TD3State",
     "TwinCritic",
-    "split_batch",
 ]

@@ -8,9 +8,9 @@ import equinox as eqx
 import jax
 from pydantic import Field
 
-from ..config import EmitterConfig
-from ..protocols import Archive, Env
-from ..types import Evaluation, Genotypes, Key
+from ..core.config import EmitterConfig
+from ..core.protocols import Archive, Env
+from ..core.types import Evaluation, Genotypes, Key
 
 
 class IsoLine(eqx.Module):

@@ -14,8 +14,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ..protocols import Archive, Emitter
-from ..types import Evaluation, Genotypes, Key
+from ..core.protocols import Archive, Emitter
+from ..core.types import Evaluation, Genotypes, Key
 
 
 class Mixture(eqx.Module):
@@ -75,10 +75,3 @@ class Mixture(eqx.Module):
             own = evaluation if everything else evaluation.slice(start, emitter.batch_size)
             told.append(emitter.tell(member, archive, own, key=k))
         return tuple(told)
-
-
-def split_batch(batch_size: int, proportions: tuple[float, ...]) -> tuple[int, ...]:
-    """Integer shares of ``batch_size`` in the given proportions, summing to it exactly."""
-    total = sum(proportions)
-    bounds = [round(batch_size * sum(proportions[: i + 1]) / total) for i in range(len(proportions))]
-    return tuple(high - low for low, high in zip([0, *bounds[:-1]], bounds, strict=True))

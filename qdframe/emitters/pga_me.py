@@ -6,8 +6,8 @@ from typing import Literal
 
 from pydantic import Field
 
-from ..config import EmitterConfig
-from ..protocols import Env
+from ..core.config import EmitterConfig
+from ..core.protocols import Env
 from .iso_line import IsoLineConfig
 from .mixture import Mixture
 from .td3 import TD3Config

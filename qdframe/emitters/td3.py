@@ -28,12 +28,12 @@ import optax
 from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveFloat, PositiveInt
 
-from ..config import EmitterConfig
-from ..layers import Init, linear
-from ..optimise import adam_step
-from ..protocols import Archive, Env
-from ..replay import ReplayBuffer, Transitions
-from ..types import Evaluation, Genotypes, Key, Rollout
+from ..core.config import EmitterConfig
+from ..core.protocols import Archive, Env
+from ..core.types import Evaluation, Genotypes, Key, Rollout
+from ..nn.layers import Init, linear
+from ..nn.optimise import adam_step
+from ..nn.replay import ReplayBuffer, Transitions
 
 
 class QNetwork(eqx.Module):

@@ -21,7 +21,7 @@ from brax.io import mjcf
 from etils import epath
 from jaxtyping import Array, Float
 
-from ..types import Bounds
+from ..core.types import Bounds
 from ._brax_task import AbstractBraxTask, Backend
 
 WALL_RADIUS = 0.5

@@ -23,7 +23,7 @@ from brax.envs.base import PipelineEnv, State
 from brax.io import html
 from jaxtyping import Array, Float
 
-from ..types import Bounds, Key, Rollout
+from ..core.types import Bounds, Key, Rollout
 
 
 @contextlib.contextmanager

@@ -16,8 +16,8 @@ from brax.envs.base import PipelineEnv, State
 from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
-from ..config import EnvConfig
-from ..types import Bounds, Layout, Rollout
+from ..core.config import EnvConfig
+from ..core.types import Bounds, Layout, Rollout
 from ._ant_arena import AbstractAntArena, Wall, walled_ant
 from ._brax_task import Backend
 

@@ -13,8 +13,8 @@ import equinox as eqx
 from brax.envs.base import PipelineEnv
 from pydantic import PositiveInt
 
-from ..config import EnvConfig
-from ..types import Bounds, Layout
+from ..core.config import EnvConfig
+from ..core.types import Bounds, Layout
 from ._ant_arena import AbstractAntArena, Wall, walled_ant
 from ._brax_task import Backend
 

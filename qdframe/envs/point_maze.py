@@ -17,8 +17,8 @@ from brax.envs.base import State
 from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
-from ..config import EnvConfig
-from ..types import Bounds, Key, Layout, Rollout
+from ..core.config import EnvConfig
+from ..core.types import Bounds, Key, Layout, Rollout
 
 
 class Wall(NamedTuple):

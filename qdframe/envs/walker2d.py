@@ -15,8 +15,8 @@ from brax.envs.base import PipelineEnv
 from brax.envs.walker2d import Walker2d
 from pydantic import PositiveInt
 
-from ..config import EnvConfig
-from ..types import Bounds
+from ..core.config import EnvConfig
+from ..core.types import Bounds
 from ._brax_task import AbstractBraxTask, Backend
 
 FEET = ("foot", "foot_left")

@@ -6,7 +6,7 @@ import importlib
 from collections.abc import Iterator
 from types import ModuleType
 
-from ..types import MetricRows
+from ..core.types import MetricRows
 
 
 class MissingPackageError(ImportError):

@@ -6,8 +6,8 @@ import csv
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
-from ..config import LoggerConfig
-from ..types import MetricRows
+from ..core.config import LoggerConfig
+from ..core.types import MetricRows
 
 if TYPE_CHECKING:
     from ..experiment import Experiment

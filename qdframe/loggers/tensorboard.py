@@ -6,8 +6,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from ..config import LoggerConfig
-from ..types import MetricRows
+from ..core.config import LoggerConfig
+from ..core.types import MetricRows
 from ._base import import_optional, scalar_rows
 
 if TYPE_CHECKING:

@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import Field
 
-from ..config import LoggerConfig
-from ..types import MetricRows
+from ..core.config import LoggerConfig
+from ..core.types import MetricRows
 from ._base import import_optional, scalar_rows
 
 if TYPE_CHECKING:

@@ -11,10 +11,10 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 from pydantic import Field, PositiveInt
 
-from ..config import PolicyConfig
-from ..layers import Init, linear
-from ..protocols import Env
-from ..types import Key
+from ..core.config import PolicyConfig
+from ..core.protocols import Env
+from ..core.types import Key
+from ..nn.layers import Init, linear
 
 ACTIVATIONS: dict[str, Callable[[Array], Array]] = {"relu": jax.nn.relu, "tanh": jnp.tanh}
 

@@ -12,9 +12,9 @@ from brax.envs.base import State
 from jaxtyping import Array, Bool, PyTree
 from pydantic import PositiveInt
 
-from ..config import ScorerConfig
-from ..protocols import Env
-from ..types import Fitness, Genotypes, Key, Keys, Rollout, population_size
+from ..core.config import ScorerConfig
+from ..core.protocols import Env
+from ..core.types import Fitness, Genotypes, Key, Keys, Rollout, population_size
 
 
 class RolloutScorer(eqx.Module):

@@ -21,14 +21,15 @@ import numpy as np
 from brax.envs.base import State
 from pydantic import ValidationError
 
-from . import outputs
-from .archive_io import load_archive
-from .envs._brax_task import AbstractBraxTask
-from .experiment import Experiment
-from .plots import plot_arena
-from .protocols import Archive, Env, Scorer
-from .scorers.rollout import RolloutScorer
-from .types import Genotypes, Rollout
+from ..core.protocols import Archive, Env, Scorer
+from ..core.types import Genotypes, Rollout
+from ..engine import outputs
+from ..engine.archive_io import load_archive
+from ..engine.assembly import assemble
+from ..engine.plots import plot_arena
+from ..envs._brax_task import AbstractBraxTask
+from ..experiment import Experiment
+from ..scorers.rollout import RolloutScorer
 
 EliteChoice = int | Literal["best"]
 """An archive cell, or ``"best"``: the elite of highest fitness."""
@@ -91,7 +92,7 @@ class FinishedRun:
         return choice
 
     def replay(self, choice: EliteChoice = "best") -> ReplayedElite:
-        """Roll the elite of ``choice`` out again with the run's scorer (`qdframe.outputs.replay`)."""
+        """Roll the elite of ``choice`` out again with the run's scorer (`qdframe.engine.outputs.replay`)."""
         index = self.elite(choice)
         archive = self._archive()
         fitness, rollout = outputs.replay(self.scorer, _rows(archive.genotypes, index, index + 1))
@@ -136,7 +137,7 @@ def load_run(directory: str | Path) -> FinishedRun:
         path = _existing(
             directory / "archive.npz", "the run did not finish: it writes it after its last generation"
         )
-        like = jax.eval_shape(lambda: experiment.build(env).state.archive)
+        like = jax.eval_shape(lambda: assemble(experiment, env).state.archive)
         try:
             archive = load_archive(path, like)
         except (

@@ -17,9 +17,8 @@ import jax.numpy as jnp
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float, Int, PyTree
 
-from .protocols import Archive, Descriptor, Emitter, Scorer
-from .replay import ReplayBuffer
-from .types import (
+from ..core.protocols import Archive, Descriptor, Emitter, Scorer
+from ..core.types import (
     Descriptors,
     Evaluation,
     Fitness,
@@ -30,6 +29,7 @@ from .types import (
     policy_keys,
     population_size,
 )
+from ..nn.replay import ReplayBuffer
 
 POPULATION = "population"
 """The mesh axis a batch of offspring is split along (`MAPElites.mesh`)."""

@@ -9,9 +9,11 @@ from typing import TYPE_CHECKING
 
 import jax
 
+from .assembly import assemble
+
 if TYPE_CHECKING:
-    from .experiment import Experiment
-    from .protocols import Env
+    from ..core.protocols import Env
+    from ..experiment import Experiment
 
 
 def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_share: float = 0.5) -> int:
@@ -22,7 +24,7 @@ def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_sha
     the experiment's built env, built here if not given.
     """
     env = experiment.env.build() if env is None else env
-    state = jax.eval_shape(lambda: experiment.build(env).state)
+    state = jax.eval_shape(lambda: assemble(experiment, env).state)
     state_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state))
     rollout_bytes = (
         4 * experiment.batch_size * env.episode_length * (2 * env.observation_size + env.action_size + 8)
@@ -34,9 +36,8 @@ def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_sha
 def free_memory_bytes() -> int:
     """Free bytes on this process's first device: its allocator's limit on an accelerator, else free RAM."""
     device = jax.local_devices()[0]
-    if device.platform != "cpu" and "bytes_limit" in (device.memory_stats() or {}):
-        return _device_free_bytes(device)
-    return _host_available_bytes()
+    free = _device_free_bytes(device) if device.platform != "cpu" else None
+    return _host_available_bytes() if free is None else free
 
 
 class OutOfMemoryError(MemoryError):
@@ -83,16 +84,19 @@ def memory_line(memory: ProgramMemory, devices: Sequence[jax.Device], what: str)
     return (
         f"memory: {_gib(memory.peak)} per device on {_count(devices)} for {what} "
         f"(state {_gib(memory.arguments)}, temporaries {_gib(memory.temporaries)}); "
-        f"{_gib(free)} free {where}"
+        + (f"{_gib(free)} free {where}" if free is not None else f"free memory unknown {where}")
     )
 
 
 def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) -> None:
     """Refuse, before it runs, a program whose peak exceeds what ``devices`` have free.
 
-    CPU devices share the host's RAM: their peaks add up against it.
+    CPU devices share the host's RAM: their peaks add up against it. A device that
+    reports no memory limit is not refused: its free memory is unknown.
     """
     free, where = _free_on(devices)
+    if free is None:
+        return
     shared = len(devices) if devices[0].platform == "cpu" else 1
     if memory.peak * shared > free:
         total = f" ({_gib(memory.peak * shared)} in all)" if shared > 1 else ""
@@ -103,11 +107,15 @@ def check_fits(memory: ProgramMemory, devices: Sequence[jax.Device], what: str) 
         )
 
 
-def _free_on(devices: Sequence[jax.Device]) -> tuple[int, str]:
-    """The free memory ``devices`` draw on, and where it is (host RAM for CPU devices, else each device's)."""
+def _free_on(devices: Sequence[jax.Device]) -> tuple[int | None, str]:
+    """The free memory ``devices`` draw on and where it is (host RAM for CPU devices, else each device's).
+
+    ``None`` where a device's allocator reports no limit (``memory_stats`` without ``bytes_limit``).
+    """
     if devices[0].platform == "cpu":
         return _host_available_bytes(), "in host RAM"
-    return min(_device_free_bytes(device) for device in devices), "per device"
+    free = [_device_free_bytes(device) for device in devices]
+    return (None if None in free else min(free)), "per device"
 
 
 def _host_available_bytes() -> int:
@@ -122,9 +130,11 @@ def _host_available_bytes() -> int:
     return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
-def _device_free_bytes(device: jax.Device) -> int:
+def _device_free_bytes(device: jax.Device) -> int | None:
     stats = device.memory_stats() or {}
-    return int(stats.get("bytes_limit", 0) - stats.get("bytes_in_use", 0))
+    if "bytes_limit" not in stats:
+        return None
+    return int(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
 
 
 def _count(devices: Sequence[jax.Device]) -> str:

@@ -22,7 +22,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from .types import Layout
+from ..core.types import Layout
 
 
 def plot_progress(metrics: Mapping[str, np.ndarray], solved_threshold: float, path: Path) -> None:
@@ -107,9 +107,26 @@ def plot_archive(
     figure.savefig(path, dpi=120)
 
 
+def solved_lines(thresholds: float | Mapping[str, float]) -> list[tuple[float, str]]:
+    """The solved lines to draw and their labels: one threshold, or each method's (one line per value).
+
+    Methods on different tasks have different thresholds; a line shared by only
+    some methods names them.
+    """
+    if not isinstance(thresholds, Mapping):
+        return [(float(thresholds), f"solved ({thresholds:g})")]
+    values = sorted(set(thresholds.values()))
+    if len(values) == 1:
+        return [(values[0], f"solved ({values[0]:g})")]
+    return [
+        (value, f"solved ({value:g}): {', '.join(m for m, v in thresholds.items() if v == value)}")
+        for value in values
+    ]
+
+
 def plot_best_over_seeds(
     curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
-    solved_threshold: float,
+    solved_threshold: float | Mapping[str, float],
     path: Path,
     *,
     xlabel: str = "generation",
@@ -119,6 +136,7 @@ def plot_best_over_seeds(
 
     ``curves`` maps a method to ``(x, best)`` with ``best`` of shape ``seeds x len(x)``; ``x``
     is the generation unless ``xlabel`` says otherwise (a report's transitions).
+    ``solved_threshold`` is one for all methods or each method's (`solved_lines`).
     """
     figure = Figure(figsize=(7, 4.2), layout="constrained")
     axes = figure.subplots()
@@ -130,7 +148,8 @@ def plot_best_over_seeds(
         axes.plot(generation, mean, label=f"{name} ({best.shape[0]} seeds)")
         axes.fill_between(generation, mean - error, mean + error, alpha=0.25)
     # black, not a colour of the cycle the methods' lines take theirs from
-    axes.axhline(solved_threshold, color="black", linestyle="--", label=f"solved ({solved_threshold:g})")
+    for (value, label), style in zip(solved_lines(solved_threshold), ("--", ":", "-."), strict=False):
+        axes.axhline(value, color="black", linestyle=style, label=label)
     axes.set(xlabel=xlabel, ylabel="best fitness", title=title)
     axes.grid(alpha=0.3)
     axes.legend(loc="best", fontsize="small")

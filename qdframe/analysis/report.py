@@ -26,7 +26,7 @@ from typing import Any, cast
 import numpy as np
 from scipy.stats import mannwhitneyu
 
-from .plots import SIGNIFICANCE_LEVELS, plot_best_over_seeds, plot_p_values, plot_scaled_best
+from ..engine.plots import SIGNIFICANCE_LEVELS, plot_best_over_seeds, plot_p_values, plot_scaled_best
 
 Cell = float | int | str | None
 """A table cell: a number, text (``""`` where there is nothing to compare), or ``None`` for n/a."""
@@ -50,7 +50,17 @@ PAPER_METHODS = {
     "random": "ME, Random",
     "ppo": "PPO",
 }
-"""The paper's method for the last word of a method label (``pointmaze-pga-occupancy``), in its row order."""
+"""The paper's methods by qdframe's descriptor (PPO by its algorithm), in the paper's row order."""
+
+PAPER_DESCRIPTORS = {
+    "occupancy": "occupancy",
+    "last-position": "custom",
+    "foot-contact": "custom",
+    "snapshots": "snapshots",
+    "autoencoder": "aurora",
+    "random": "random",
+}
+"""The `PAPER_METHODS` key of each descriptor the paper compares (custom: its task's own descriptor)."""
 
 KEY_FIGURES = ("top score", "s/gen", "QD score", "mean score", "coverage (%)")
 """The columns of the paper's table 3."""
@@ -75,6 +85,7 @@ class Run:
     task: str
     seed: int
     algorithm: str
+    descriptor: str | None
     env: dict[str, Any] = field(repr=False)
     metrics: dict[str, np.ndarray] = field(repr=False)
 
@@ -92,6 +103,14 @@ class Run:
         """
         generation = self.metrics["generation"]
         return generation if self.algorithm == "ppo" else generation + 1
+
+    @property
+    def paper_method(self) -> str | None:
+        """The paper's method this run is one of: PPO, or the paper's method of its descriptor."""
+        if self.algorithm == "ppo":
+            return PAPER_METHODS["ppo"]
+        key = PAPER_DESCRIPTORS.get(self.descriptor or "")
+        return None if key is None else PAPER_METHODS[key]
 
     def final(self, column: str) -> float:
         """The last row's value of ``column`` (NaN where the cell is empty, as PPO's QD columns are)."""
@@ -200,6 +219,7 @@ def read_run(directory: Path) -> Run:
         task=task,
         seed=seed,
         algorithm=algorithm,
+        descriptor=None if algorithm == "ppo" else str(config.get("descriptor", {}).get("name")),
         env=env,
         metrics=read_metrics(directory / "metrics.csv"),
     )
@@ -260,11 +280,10 @@ def discover(directories: Sequence[Path]) -> list[Run]:
     return runs
 
 
-def paper_method(label: str) -> str | None:
-    """The paper's method of a label: a paper name as it is, else by its last word (`PAPER_METHODS`)."""
-    if label in PAPER_METHODS.values():
-        return label
-    return PAPER_METHODS.get(label.rsplit("-", 1)[-1])
+def paper_method(runs: Sequence[Run]) -> str | None:
+    """The paper's method that all ``runs`` (one method's) are runs of, if they agree on one."""
+    methods = {run.paper_method for run in runs}
+    return methods.pop() if len(methods) == 1 else None
 
 
 def load_paper_tables() -> dict[str, Any]:
@@ -274,8 +293,8 @@ def load_paper_tables() -> dict[str, Any]:
 
 def build_tasks(runs: Sequence[Run]) -> dict[str, Task]:
     """Each task of ``runs``, built once from the first run's env section, in the paper's order."""
-    from .config import EnvConfig
-    from .registry import lookup
+    from ..core.config import EnvConfig
+    from ..core.registry import lookup
 
     tasks: dict[str, Task] = {}
     for run in runs:
@@ -299,19 +318,23 @@ class Study:
     runs: tuple[Run, ...]
     tasks: dict[str, Task]
     methods: tuple[str, ...]
+    paper_methods: dict[str, str | None]
+    """Each method's paper method (`paper_method`), from what its runs ran, not from its label."""
 
     @classmethod
     def of(cls, runs: Sequence[Run]) -> Study:
         """The study of ``runs``, its tasks built (`build_tasks`)."""
         rows = list(PAPER_METHODS.values())
+        labels = {run.method for run in runs}
+        mapped = {label: paper_method([run for run in runs if run.method == label]) for label in labels}
 
         def order(label: str) -> tuple[int, str]:
-            mapped = paper_method(label)
-            return (rows.index(mapped) if mapped is not None else len(rows), label)
+            paper = mapped[label]
+            return (rows.index(paper) if paper is not None else len(rows), label)
 
-        methods = tuple(sorted({run.method for run in runs}, key=order))
+        methods = tuple(sorted(labels, key=order))
         ordered = sorted(runs, key=lambda run: (order(run.method), run.task, run.seed))
-        return cls(tuple(ordered), build_tasks(runs), methods)
+        return cls(tuple(ordered), build_tasks(runs), methods, {label: mapped[label] for label in methods})
 
     def runs_of(self, method: str, task: str) -> list[Run]:
         """The runs of ``method`` on ``task``, by seed."""
@@ -359,9 +382,8 @@ def _per_task_columns(study: Study, paper: Mapping[str, Any] | None, difference:
     return tuple(columns)
 
 
-def _paper_entry(table: Mapping[str, Any], method: str, task: Task) -> Any:
-    """The paper's entry for ``method`` on ``task`` in a table keyed by method, then task; ``""`` if none."""
-    mapped = paper_method(method)
+def _paper_entry(table: Mapping[str, Any], mapped: str | None, task: Task) -> Any:
+    """The paper's entry for its method ``mapped`` on ``task`` in a table by method, then task; or ``""``."""
     return "" if mapped is None else table[mapped][task.paper_name]
 
 
@@ -380,7 +402,7 @@ def solved_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
             row.append(f"{solved}/{len(runs)}" if runs else "")
             if paper is None or task.paper_name is None:
                 continue
-            theirs = _paper_entry(paper["solved"], method, task)
+            theirs = _paper_entry(paper["solved"], study.paper_methods[method], task)
             if theirs == "" or not runs:
                 row += [f"{theirs}/{paper['runs']}" if theirs != "" else "", ""]
             else:
@@ -409,7 +431,7 @@ def best_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
             best: Cell = max(run.best_fitness for run in runs) if runs else ""
             row.append(best)
             if paper is not None and task.paper_name is not None:
-                theirs = _paper_entry(paper["best"], method, task)
+                theirs = _paper_entry(paper["best"], study.paper_methods[method], task)
                 row += [theirs, _minus(best, theirs) if theirs != "" else ""]
         rows.append(tuple(row))
     return Table(
@@ -461,7 +483,7 @@ def key_figures_table(study: Study, paper: Mapping[str, Any] | None = None) -> T
             if paper is None:
                 rows.append((*row, *ours))
                 continue
-            mapped = paper_method(method) if task.paper_name is not None else None
+            mapped = study.paper_methods[method] if task.paper_name is not None else None
             row.append(mapped or "")
             theirs = None if mapped is None else paper["key_figures"][task.paper_name][mapped]
             for i, value in enumerate(ours):

@@ -6,12 +6,12 @@ from typing import TYPE_CHECKING
 
 import jax
 
+from ..core.types import MetricRows
 from .distributed import is_writer
-from .types import MetricRows
 
 if TYPE_CHECKING:
-    from .experiment import Experiment
-    from .protocols import Archive
+    from ..core.protocols import Archive
+    from ..experiment import Experiment
 
 METRIC_COLUMNS = (
     "generation",
@@ -22,7 +22,12 @@ METRIC_COLUMNS = (
     "rejected",
     "seconds",
 )
-"""The columns every run logs; an archive's further metrics follow them (`metric_columns`)."""
+"""The columns every run logs; an archive's further metrics follow them (`metric_columns`).
+
+``seconds`` is the wall time the run has taken so far: its share of it where
+seeds run side by side, and the time before a resume included, so that the
+last row's ``seconds / generation`` is the run's cost per generation.
+"""
 
 
 def metric_columns(archive: Archive) -> tuple[str, ...]:

@@ -6,22 +6,17 @@ import argparse
 import os
 import shlex
 import sys
-from importlib import resources
 from pathlib import Path
-from typing import Any
 
-import yaml
 from pydantic import ValidationError
 
-from .checkpoint import ResumeError
-from .devices import DeviceCountError, expose_cpu_cores
-from .distributed import DistributedError, initialize, is_writer
-from .loggers import MissingPackageError
-from .memory import OutOfMemoryError
-from .outputs import OutputDirectoryError
-
-PRESETS = resources.files("qdframe") / "presets"
-"""Where the preset YAML files ship inside the package."""
+from ..engine.checkpoint import ResumeError
+from ..engine.devices import DeviceCountError, expose_cpu_cores
+from ..engine.distributed import DistributedError, initialize, is_writer
+from ..engine.memory import OutOfMemoryError
+from ..engine.outputs import OutputDirectoryError
+from ..loggers import MissingPackageError
+from .sources import ConfigError, apply_override, format_validation_error, load_raw, parse_seeds, preset_names
 
 RUN_ERRORS = (
     OutputDirectoryError,
@@ -37,135 +32,27 @@ COMPILE_CACHE = Path(os.environ.get("QDFRAME_COMPILE_CACHE", Path.home() / ".cac
 """Where ``qdframe run`` keeps compiled programs (``QDFRAME_COMPILE_CACHE`` moves it)."""
 
 
-def preset_names() -> list[str]:
-    """Names of the presets shipped with qdframe."""
-    return sorted(
-        entry.name.removesuffix(".yaml") for entry in PRESETS.iterdir() if entry.name.endswith(".yaml")
-    )
-
-
-def load_raw(config: str, *, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
-    """The unvalidated dict of a YAML/JSON file path or of a preset name, its ``base`` merged in.
-
-    A config may name a ``base`` (a preset, or a file relative to the config's
-    own folder): the base's dict with this config's sections merged into it
-    (`merge_sections`), so that a variant of a preset says only what it changes.
-    """
-    path = Path(config)
-    if path.is_file():
-        text = path.read_text()
-    elif config in preset_names():
-        text = (PRESETS / f"{config}.yaml").read_text()
-    else:
-        raise SystemExit(
-            f"error: {config!r} is neither a file nor a preset; presets: {', '.join(preset_names())}"
-        )
-    raw = read_yaml(text, config)
-    if not isinstance(raw, dict):
-        raise SystemExit(
-            f"error: {config} must hold a mapping of Experiment fields, got {type(raw).__name__}"
-        )
-    base = raw.pop("base", None)
-    if base is None:
-        return raw
-    if not isinstance(base, str):
-        raise SystemExit(f"error: {config}: base must name a preset or a file, got {base!r}")
-    if path.is_file() and (path.parent / base).is_file():
-        base = str(path.parent / base)
-    if base in (*_seen, config):
-        raise SystemExit(f"error: {config}: its bases form a cycle: {' -> '.join((*_seen, config, base))}")
-    return merge_sections(load_raw(base, _seen=(*_seen, config)), raw)
-
-
-def merge_sections(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
-    """``base`` with ``changes`` merged in: sections merge key by key, other values are replaced.
-
-    A section whose ``name`` changes is replaced whole: the base's options
-    belong to the component it named.
-    """
-    merged = dict(base)
-    for key, value in changes.items():
-        old = merged.get(key)
-        same_component = (
-            isinstance(old, dict)
-            and isinstance(value, dict)
-            and value.get("name", old.get("name")) == old.get("name")
-        )
-        merged[key] = merge_sections(old, value) if same_component else value
-    return merged
-
-
-def read_yaml(text: str, source: str | Path) -> Any:
-    """Parse YAML; a syntax error exits with one line naming ``source`` and the line and column."""
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(source)
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise SystemExit(f"error: {where}: invalid YAML: {problem}") from None
-
-
-def apply_override(raw: dict[str, Any], assignment: str) -> None:
-    """Apply ``a.b.c=value`` to ``raw`` in place; the value is parsed as YAML (``50``, ``[64, 64]``)."""
-    dotted, sep, text = assignment.partition("=")
-    if not sep or not dotted:
-        raise SystemExit(f"error: --set expects path=value, got {assignment!r}")
-    *parents, leaf = dotted.split(".")
-    node = raw
-    for part in parents:
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise SystemExit(f"error: --set {dotted}: {part!r} is not a section")
-        node = child
-    node[leaf] = yaml.safe_load(text)
-
-
-def format_validation_error(error: ValidationError) -> str:
-    """One line per problem: the field's dotted path and pydantic's message."""
-    lines = [f"invalid experiment ({error.error_count()} problem(s)):"]
-    for problem in error.errors():
-        where = ".".join(str(part) for part in problem["loc"]) or "(top level)"
-        lines.append(f"  {where}: {problem['msg']} (got {problem.get('input')!r})")
-    return "\n".join(lines)
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``"0-4"`` -> ``[0, 1, 2, 3, 4]``; ``"1,3,7"`` -> ``[1, 3, 7]``; ranges and lists combine."""
-    seeds: list[int] = []
-    try:
-        for part in text.split(","):
-            low, dash, high = part.strip().partition("-")
-            seeds += list(range(int(low), int(high) + 1)) if dash else [int(low)]
-    except ValueError:
-        raise SystemExit(f"error: --seeds expects e.g. 0-9 or 0,3,5, got {text!r}") from None
-    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
-        raise SystemExit(f"error: --seeds needs distinct non-negative seeds, got {text!r}")
-    return seeds
-
-
 def command_run(arguments: argparse.Namespace) -> int:
     """``qdframe run``: validate each config with its overrides, run it, print a summary.
 
     One config without ``--seeds`` runs once. Otherwise every config runs once per
     seed (its own seed if ``--seeds`` is not given), seeds side by side as one
-    vmapped program, and a summary over seeds and configs is written.
+    mapped program, and a summary over seeds and configs is written.
     """
-    from .experiment import Experiment
+    from ..experiment import Experiment
 
     if arguments.compile_cache is not None:
         use_compile_cache(arguments.compile_cache)
     several = len(arguments.config) > 1
     seeds = parse_seeds(arguments.seeds) if arguments.seeds is not None else None
     if arguments.parallel_seeds is not None and arguments.parallel_seeds < 1:
-        raise SystemExit(f"error: --parallel-seeds must be at least 1, got {arguments.parallel_seeds}")
+        raise ConfigError(f"--parallel-seeds must be at least 1, got {arguments.parallel_seeds}")
     base = Path(arguments.out) if arguments.out is not None else None
     experiments = {}
-    for config in arguments.config:
+    for config, name in zip(arguments.config, run_names(arguments.config), strict=True):
         raw = load_raw(config)
         for assignment in arguments.set:
             apply_override(raw, assignment)
-        name = Path(config).stem
         if base is not None:
             raw["output_dir"] = str(base / name if several else base)
         raw.setdefault("output_dir", str(Path("runs") / name))
@@ -181,9 +68,26 @@ def command_run(arguments: argparse.Namespace) -> int:
         return 2
 
 
+def run_names(configs: list[str]) -> list[str]:
+    """A distinct name per config, its output folder: the file's stem, or more of its path where stems clash.
+
+    ``a/x.yaml b/x.yaml`` -> ``a-x``, ``b-x``; one config given twice is refused.
+    """
+    paths = [Path(config).with_suffix("") if Path(config).is_file() else Path(config) for config in configs]
+    twice = sorted({config for config in configs if configs.count(config) > 1})
+    if twice:
+        raise ConfigError(f"{', '.join(twice)} given more than once")
+    for depth in range(1, max(len(path.parts) for path in paths) + 1):
+        names = ["-".join(path.parts[-depth:]) for path in paths]
+        if len(set(names)) == len(names):
+            return names
+    resolved = [str(Path(config).resolve()) for config in configs]
+    raise ConfigError(f"{' and '.join(configs)} are the same file ({resolved[0]})")
+
+
 def _run(experiments: dict, arguments: argparse.Namespace, seeds: list[int] | None, base: Path | None) -> int:
     """Run validated experiments: one alone, or each once per seed followed by a summary."""
-    from .summary import write_summary
+    from ..analysis.summary import write_summary
 
     options = {"progress": not arguments.quiet, "resume": arguments.resume, "overwrite": arguments.overwrite}
     if seeds is None and len(experiments) == 1:
@@ -224,7 +128,7 @@ def use_compile_cache(directory: Path) -> None:
 
 def command_list(arguments: argparse.Namespace) -> int:
     """``qdframe list``: every registered component by protocol, then the presets."""
-    from .registry import GROUPS, components
+    from ..core.registry import GROUPS, components
 
     for group in GROUPS:
         print(f"{group}:")
@@ -288,7 +192,7 @@ def _distributed_options(command: argparse.ArgumentParser) -> None:
 
 
 def join_processes(arguments: argparse.Namespace) -> None:
-    """Join the run's other processes if the flags ask for it (`qdframe.distributed.initialize`)."""
+    """Join the run's other processes if the flags ask for it (`qdframe.engine.distributed.initialize`)."""
     given = [getattr(arguments, name, None) for name in ("coordinator", "num_processes", "process_id")]
     if getattr(arguments, "distributed", False) or any(value is not None for value in given):
         initialize(*given)
@@ -297,10 +201,10 @@ def join_processes(arguments: argparse.Namespace) -> None:
 def command_report(arguments: argparse.Namespace) -> int:
     """``qdframe report``: tables and figures over the finished runs under the directories.
 
-    See `qdframe.report`; nothing is rerun. Exits with 2, saying why, where there
+    See `qdframe.analysis.report`; nothing is rerun. Exits with 2, saying why, where there
     is no run, a run cannot be read, or two runs share method, task and seed.
     """
-    from .report import ReportError, Study, discover, unfinished, write_report
+    from ..analysis.report import ReportError, Study, discover, unfinished, write_report
 
     command = ["qdframe", "report", *arguments.directories, "--out", arguments.out]
     if arguments.paper:
@@ -354,10 +258,10 @@ def elite_choice(text: str) -> int | str:
 def command_show(arguments: argparse.Namespace) -> int:
     """``qdframe show``: replay an elite of a finished run, print its fitness and draw its episode.
 
-    See `qdframe.finished_run`. Exits with 2, saying why, where the directory
+    See `qdframe.analysis.finished_run`. Exits with 2, saying why, where the directory
     holds no finished run or the archive no such elite.
     """
-    from .finished_run import FinishedRunError, load_run, write_elite
+    from ..analysis.finished_run import FinishedRunError, load_run, write_elite
 
     if arguments.compile_cache is not None:
         use_compile_cache(arguments.compile_cache)
@@ -399,7 +303,7 @@ def parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         metavar="N",
-        help="seeds per vmapped program (default: what fits)",
+        help="seeds side by side in one program (default: what fits)",
     )
     run.add_argument(
         "--resume", action="store_true", help="continue from the newest readable checkpoint in the output"
@@ -464,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``qdframe`` command; returns the exit status.
 
     Every CPU core is shown to JAX as a device, so that seeds run side by side
-    are spread over the cores (see `qdframe.devices`); then, if asked, the
+    are spread over the cores (see `qdframe.engine.devices`); then, if asked, the
     process joins the others of a run over several hosts, before JAX computes.
     """
     expose_cpu_cores()
@@ -474,7 +378,11 @@ def main(argv: list[str] | None = None) -> int:
     except DistributedError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    return arguments.handler(arguments)
+    try:
+        return arguments.handler(arguments)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Pytree files: every array of a pytree in one ``.npz``, by key path, with a format version.
 
-Archive files (`save_archive`) and checkpoints (`qdframe.checkpoint`) are both
+Archive files (`save_archive`) and checkpoints (`qdframe.engine.checkpoint`) are both
 written this way. The file is readable with plain NumPy (``fitness``,
 ``descriptors``, ``centroids`` ... and the genotype weights under
 ``genotypes/...``), and loads back into a pytree of the same structure; random

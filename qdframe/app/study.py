@@ -31,11 +31,11 @@ from pydantic import (
 )
 from tqdm.auto import tqdm
 
-from .checkpoint import checkpoints
-from .cli import apply_override, format_validation_error, load_raw, parse_seeds, read_yaml
-from .distributed import barrier, is_writer
-from .experiment import Experiment
-from .report import finished as has_results
+from ..analysis.report import finished as has_results
+from ..engine.checkpoint import checkpoints
+from ..engine.distributed import barrier, is_writer
+from ..experiment import Experiment
+from .sources import ConfigError, apply_override, format_validation_error, load_raw, parse_seeds, read_yaml
 
 PLAN = "study.json"
 """The resolved grid, written to the study's output directory: every run's label and config."""
@@ -98,8 +98,12 @@ class StudySpec(BaseModel):
 
     @classmethod
     def from_file(cls, path: str | Path) -> StudySpec:
-        """Load and validate a study's YAML file."""
-        return cls.model_validate(read_yaml(Path(path).read_text(), path))
+        """Load and validate a study's YAML file; a file that cannot be read is a `ConfigError`."""
+        try:
+            text = Path(path).read_text()
+        except OSError as error:
+            raise ConfigError(f"cannot read the study file {path}: {error.strerror}") from None
+        return cls.model_validate(read_yaml(text, path))
 
 
 @dataclass(frozen=True)
@@ -131,20 +135,14 @@ def plan(spec: StudySpec) -> list[Group]:
                 apply_override(raw, f"{path}={json.dumps(value)}")
             try:
                 experiment = Experiment.model_validate(raw)
+                task = task or experiment.env.name
+                directory = spec.output_dir / task / method.name
+                experiment = _with_checkpoints(experiment, spec.checkpoints).replace(output_dir=directory)
             except ValidationError as error:
                 where = f"{method.name}" + ("" if task is None else f" on {task}")
                 raise StudyError(f"method {where} ({source}): {format_validation_error(error)}") from error
-            task = task or experiment.env.name
-            experiment = _with_checkpoints(experiment, spec.checkpoints)
-            directory = spec.output_dir / task / method.name
-            groups.append(
-                Group(
-                    method=method.name,
-                    task=task,
-                    experiment=experiment.model_copy(update={"output_dir": directory}),
-                    seeds=tuple(method.seeds if method.seeds is not None else spec.seeds),
-                )
-            )
+            seeds = tuple(method.seeds if method.seeds is not None else spec.seeds)
+            groups.append(Group(method=method.name, task=task, experiment=experiment, seeds=seeds))
     return groups
 
 
@@ -153,7 +151,7 @@ def _with_checkpoints(experiment: Experiment, count: int) -> Experiment:
     if experiment.algorithm.name != "map-elites" or experiment.checkpoint_every is not None:
         return experiment
     every = experiment.log_every * max(1, math.ceil(experiment.generations / (count * experiment.log_every)))
-    return experiment.model_copy(update={"checkpoint_every": every})
+    return experiment.replace(checkpoint_every=every)
 
 
 def shard(groups: list[Group], index: int, count: int) -> list[Group]:
@@ -250,5 +248,5 @@ def parse_shard(text: str) -> tuple[int, int]:
     """``i/n`` (``0 <= i < n``) as ``(i, n)``."""
     match = re.fullmatch(r"(\d+)/(\d+)", text)
     if not match or not int(match[1]) < int(match[2]):
-        raise SystemExit(f"error: --shard expects i/n with 0 <= i < n, e.g. 0/4; got {text!r}")
+        raise ConfigError(f"--shard expects i/n with 0 <= i < n, e.g. 0/4; got {text!r}")
     return int(match[1]), int(match[2])

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
-from .types import Key, Rollout
+from ..core.types import Key, Rollout
 
 
 class Transitions(eqx.Module):

@@ -23,7 +23,7 @@ from .distributed import is_writer, local
 from .map_elites import QDState
 
 if TYPE_CHECKING:
-    from .experiment import Experiment
+    from ..experiment import Experiment
 
 DIRECTORY = "checkpoints"
 METRIC_PREFIX = "metrics/"
@@ -37,7 +37,7 @@ def checkpoint_path(output_dir: Path, generation: int) -> Path:
 def save_checkpoint(output_dir: Path, state: QDState, metrics: dict[str, np.ndarray], keep: int) -> Path:
     """Write ``state`` and ``metrics`` (one row per generation so far) atomically; keep the last ``keep``.
 
-    Every process of a run calls it; only the writer writes (`qdframe.distributed`).
+    Every process of a run calls it; only the writer writes (`qdframe.engine.distributed`).
     """
     state = local(state)
     path = checkpoint_path(output_dir, int(state.generation))

@@ -13,18 +13,18 @@ import numpy as np
 from brax.envs.base import State
 from jaxtyping import Array, Bool, Float
 
+from ..core.spaces import Box
+from ..core.types import Fitness, Genotypes, Key, Rollout, policy_keys, population_size
 from .archive_io import save_archive
 from .checkpoint import checkpoints
 from .distributed import barrier, is_writer, local
 from .plots import plot_archive, plot_arena, plot_progress
-from .spaces import Box
-from .types import Fitness, Genotypes, Key, Rollout, policy_keys, population_size
 
 if TYPE_CHECKING:
-    from .experiment import Experiment
+    from ..core.protocols import Archive, Env, Scorer
+    from ..experiment import Experiment
+    from ..scorers.rollout import RolloutScorer
     from .map_elites import MAPElites, QDState
-    from .protocols import Archive, Env, Scorer
-    from .scorers.rollout import RolloutScorer
 
 RUN_FILES = (
     "config.json",

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import plot_best_over_seeds
-from .run import RunResult
+from ..core.results import RunResult
+from ..engine.plots import plot_best_over_seeds
 
 
 def seed_rows(results: Sequence[RunResult], seeds: Sequence[int]) -> list[dict[str, float | int | None]]:
@@ -63,8 +63,8 @@ def write_summary(out: Path, runs: Mapping[str, tuple[Sequence[int], Sequence[Ru
         )
         for name, (_, results) in runs.items()
     }
-    threshold = next(iter(runs.values()))[1][0].solved_threshold
-    plot_best_over_seeds(curves, threshold, out / "best_fitness.png")
+    thresholds = {name: results[0].solved_threshold for name, (_, results) in runs.items()}
+    plot_best_over_seeds(curves, thresholds, out / "best_fitness.png")
     lines = [f"{'method':<28}{'solved':>8}{'best fitness (mean +- s.e.)':>30}"]
     for name, entry in report.items():
         summary = entry["over_seeds"]

@@ -4,17 +4,15 @@ Generations run ``log_every`` at a time inside one compiled ``lax.scan``; the
 host only wakes between chunks to hand the rows to the run's loggers
 (``metrics.csv``, flushed, so a killed run keeps every finished chunk) and to
 update the progress bar. What happens between chunks has its own modules:
-`qdframe.metrics_log` (the columns and the loggers, `qdframe.loggers`),
-`qdframe.checkpoint` (checkpoints and resume), `qdframe.outputs` (the output
-directory and a finished run's files), `qdframe.memory` (how many seeds fit) and
-`qdframe.devices` (seeds over devices).
+`qdframe.engine.metrics_log` (the columns and the loggers, `qdframe.loggers`),
+`qdframe.engine.checkpoint` (checkpoints and resume), `qdframe.engine.outputs` (the output
+directory and a finished run's files), `qdframe.engine.memory` (how many seeds fit) and
+`qdframe.engine.devices` (seeds over devices).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import equinox as eqx
@@ -25,6 +23,8 @@ from jax.sharding import PartitionSpec
 from jaxtyping import Array, Int, PyTree
 from tqdm.auto import tqdm
 
+from ..core.results import RunResult
+from .assembly import assemble
 from .checkpoint import resume_runs, save_checkpoint
 from .devices import SEED, device_count, devices_for, place_like, seed_mesh, shard_seeds
 from .distributed import is_writer, local
@@ -34,33 +34,8 @@ from .metrics_log import RunLog, metric_columns
 from .outputs import claim_output, write_results
 
 if TYPE_CHECKING:
-    from .experiment import Experiment
-    from .protocols import Env
-
-
-@dataclass(frozen=True)
-class RunResult:
-    """The final state of a run and one row of metrics per generation.
-
-    ``state`` is MAP-Elites' `QDState`, or the algorithm's own final state (PPO's
-    network parameters).
-    """
-
-    state: PyTree
-    metrics: dict[str, np.ndarray]
-    solved_threshold: float
-    output_dir: Path | None
-
-    @property
-    def best_fitness(self) -> float:
-        """The archive's best fitness after the last generation."""
-        return float(self.metrics["max_fitness"][-1])
-
-    @property
-    def solved_generation(self) -> int | None:
-        """The first generation whose best fitness reached the task's solved threshold, if any."""
-        hits = np.flatnonzero(self.metrics["max_fitness"] >= self.solved_threshold)
-        return int(self.metrics["generation"][hits[0]]) if hits.size else None
+    from ..core.protocols import Env
+    from ..experiment import Experiment
 
 
 def run_experiment(
@@ -213,13 +188,15 @@ def run_together(
     for experiment in experiments:
         claim_output(experiment, resume=resume, overwrite=overwrite)
     env = first.env.build() if env is None else env
-    assemblies = [experiment.build(env) for experiment in experiments]
+    assemblies = [assemble(experiment, env) for experiment in experiments]
     states = [assembly.state for assembly in assemblies]
     history: list[dict[str, np.ndarray]] = [{} for _ in experiments]
     columns = metric_columns(states[0].archive)
     if resume:
         states, history = resume_runs(experiments, states, columns)
     done = int(states[0].generation)
+    # seconds: each run's share of the wall time, added to what a resumed run had already taken
+    taken = np.array([rows["seconds"][-1] if rows else 0.0 for rows in history])[:, None]
     if len(assemblies) == 1:
         algorithm = assemblies[0].algorithm
         state = place_like(states[0], assemblies[0].state)  # a checkpoint's arrays come back on the host
@@ -259,7 +236,7 @@ def run_together(
         metrics["generation"] = np.broadcast_to(
             np.arange(done + 1, done + chunk + 1), (len(experiments), chunk)
         )
-        metrics["seconds"] = np.full((len(experiments), chunk), elapsed)
+        metrics["seconds"] = np.broadcast_to(taken + elapsed / len(experiments), (len(experiments), chunk))
         done += chunk
         for i, (experiment, log) in enumerate(zip(experiments, logs, strict=True)):
             rows = {name: metrics[name][i] for name in columns}

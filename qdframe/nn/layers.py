@@ -13,7 +13,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .types import Key
+from ..core.types import Key
 
 Init: TypeAlias = Literal["lecun-uniform", "equinox"]
 """``lecun-uniform``: flax's ``Dense`` as QDax builds its networks; ``equinox``: equinox's default."""

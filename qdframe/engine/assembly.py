@@ -1,0 +1,77 @@
+"""Assembling a MAP-Elites run from an `Experiment`: every component built, the first population scored."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import equinox as eqx
+import jax
+from jaxtyping import PyTree
+
+from ..core.protocols import Archive, Descriptor, Env, Scorer
+from ..core.types import Genotypes, policy_keys, population_size
+from .devices import population_mesh, replicate
+from .map_elites import MAPElites, QDState
+
+if TYPE_CHECKING:
+    from ..experiment import Experiment
+
+
+class Assembly(eqx.Module):
+    """The built components of an experiment and the state to start the loop from."""
+
+    env: Env
+    algorithm: MAPElites
+    state: QDState
+
+
+def assemble(experiment: Experiment, env: Env | None = None) -> Assembly:
+    """Build every component of a MAP-Elites ``experiment`` and its first state (its population scored).
+
+    ``env``, if given, is the experiment's env already built: runs that differ only
+    in seed share it, and so share their compiled programs (a Brax task is a static
+    part of every program and compares by identity).
+    """
+    keys = experiment.keys()
+    env = experiment.env.build() if env is None else env
+    make_policy = experiment.policy.build(env)
+    descriptor = _build("descriptor", lambda: experiment.descriptor.build(env, key=keys["descriptor"]))
+    population = eqx.filter_vmap(make_policy)(jax.random.split(keys["population"], experiment.batch_size))
+    example = make_policy(keys["population"])
+    scorer = experiment.scorer.build(env, key=keys["start"])
+    extras_example = features_example(scorer, descriptor, population)
+    archive: Archive = _build(
+        "archive", lambda: experiment.archive.build(descriptor, example, extras_example, key=keys["archive"])
+    )
+    mesh = population_mesh(experiment.algorithm.devices, experiment.batch_size)
+    algorithm = MAPElites(
+        scorer=scorer,
+        descriptor=descriptor,
+        emitter=_build("emitter", lambda: experiment.emitter.build(env, experiment.batch_size)),
+        fitness_offset=env.fitness_offset,
+        mesh=mesh,
+    )
+    algorithm, archive, population = replicate((algorithm, archive, population), mesh)
+    state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=keys["run"])
+    return Assembly(env=env, algorithm=algorithm, state=state)
+
+
+def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotypes) -> PyTree:
+    """Shapes and dtypes of one policy's ``descriptor.features``: what an archive keeps per elite.
+
+    Found by tracing ``population``'s scoring (nothing runs). A fixed descriptor
+    keeps no features (``{}``); its scoring, seconds to trace on a Brax task, is skipped.
+    """
+    if not descriptor.learned:
+        return {}
+    keys = policy_keys(jax.random.key(0), population_size(population))
+    features = jax.eval_shape(lambda: descriptor.features(scorer(population, keys=keys)[1]))
+    return jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), features)
+
+
+def _build(field: str, make: Any) -> Any:
+    """Run a component's build, prefixing a failure with the field it came from."""
+    try:
+        return make()
+    except ValueError as error:
+        raise ValueError(f"{field}: {error}") from error

@@ -1,0 +1,4 @@
+"""Floor 2, the learners' numerics: linear layers, the shared optimiser step, the replay buffer.
+
+Imports only `qdframe.core`; used by the components that learn (TD3, AURORA, MLP policies).
+"""
