@@ -1,9 +1,10 @@
 """The public run API: an experiment's generations in compiled chunks, one seed or several side by side.
 
 Generations run ``log_every`` at a time inside one compiled ``lax.scan``; the
-host only wakes between chunks to hand the rows to the run's loggers
-(``metrics.csv``, flushed, so a killed run keeps every finished chunk) and to
-update the progress bar. What happens between chunks has its own modules:
+host only wakes between chunks, where each job is a step of
+`qdframe.engine.host_steps`: the loggers (``metrics.csv``, flushed, so a killed
+run keeps every finished chunk), checkpoints, the progress bar, the memory check
+and the finished run's files. Their machinery has its own modules:
 `qdframe.engine.metrics_log` (the columns and the loggers, `qdframe.loggers`),
 `qdframe.engine.checkpoint` (checkpoints and resume), `qdframe.engine.outputs` (the output
 directory and a finished run's files), `qdframe.engine.memory` (how many seeds fit) and
@@ -21,17 +22,17 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import PartitionSpec
 from jaxtyping import Array, Int, PyTree
-from tqdm.auto import tqdm
 
 from ..core.results import RunResult
 from .assembly import assemble
-from .checkpoint import resume_runs, save_checkpoint
+from .checkpoint import resume_runs
 from .devices import SEED, device_count, devices_for, place_like, seed_mesh, shard_seeds
-from .distributed import is_writer, local
+from .distributed import local
+from .host_steps import CheckMemory, Checkpoint, HostStep, Log, Progress, Together, WriteResults
 from .map_elites import MAPElites, QDState, run_compiled
-from .memory import ProgramMemory, check_fits, memory_line, seeds_that_fit
+from .memory import ProgramMemory, seeds_that_fit
 from .metrics_log import RunLog, metric_columns
-from .outputs import claim_output, write_results
+from .outputs import claim_output
 
 if TYPE_CHECKING:
     from ..core.protocols import Env
@@ -174,11 +175,12 @@ def run_together(
     One experiment runs as it is; several run as one program that maps over the
     seeds (`run_mapped`: each seed computes what it computes alone), with the seed
     axis split over the devices (`shard_seeds`). Generations run
-    ``log_every`` at a time; after each chunk every run's loggers get its rows
-    (``metrics.csv`` appended and flushed), and every ``checkpoint_every``
-    generations each run writes a checkpoint. ``resume`` continues from the
-    newest checkpoint all runs have; ``overwrite`` replaces an output directory
-    holding another run.
+    ``log_every`` at a time; around the chunks the host steps of
+    `qdframe.engine.host_steps` do the rest: the memory check, the loggers
+    (``metrics.csv`` appended and flushed), checkpoints every
+    ``checkpoint_every`` generations, the progress bar and the finished runs'
+    files. ``resume`` continues from the newest checkpoint all runs have;
+    ``overwrite`` replaces an output directory holding another run.
     ``env`` is the experiments' built env, built here if not given.
     """
     start = time.perf_counter()
@@ -207,67 +209,44 @@ def run_together(
         algorithm = shard_seeds(algorithm, len(assemblies), population)
         state = shard_seeds(stack_trees(states), len(assemblies), population)
         chunks = Chunks(run_mapped, devices=devices_for(len(assemblies), population))
+    runs = Together(experiments, env, algorithm, state, history, done, columns, index=_index)
+    steps: list[HostStep] = []
     if done < first.generations:  # the first chunk's program, compiled here (its run reuses it), must fit
         chunk = min(first.log_every, first.generations - done)
         mine = jax.tree.leaves(state)[0].sharding.addressable_devices  # whose memory this process uses
         devices = sorted(mine, key=lambda device: device.id)
-        memory, what = chunks.memory(algorithm, state, chunk), f"a {chunk}-generation chunk"
-        check_fits(memory, devices, what)
-        if progress and is_writer():
-            tqdm.write(memory_line(memory, devices, what))
-    for log, rows in zip(logs, history, strict=True):
-        log.start(columns, rows)
-    label = f"{len(experiments)} seeds" if len(experiments) > 1 else None
-    bar = tqdm(
-        total=first.generations,
-        initial=done,
-        disable=not progress or not is_writer(),
-        unit="gen",
-        dynamic_ncols=True,
-        desc=label,
-    )
-    while done < first.generations:
-        chunk = min(first.log_every, first.generations - done)
-        state, metrics = chunks(algorithm, state, chunk)
+        memory = chunks.memory(algorithm, state, chunk)
+        steps.append(CheckMemory(memory, devices, f"a {chunk}-generation chunk", show=progress))
+    steps += [Log(logs), Checkpoint(), Progress(show=progress), WriteResults()]
+    for step in steps:
+        step.start(runs)
+    while runs.done < first.generations:
+        chunk = min(first.log_every, first.generations - runs.done)
+        runs.state, metrics = chunks(algorithm, runs.state, chunk)
         metrics = {
             name: np.asarray(value).reshape(len(experiments), chunk) for name, value in local(metrics).items()
         }
         elapsed = time.perf_counter() - start
         metrics["generation"] = np.broadcast_to(
-            np.arange(done + 1, done + chunk + 1), (len(experiments), chunk)
+            np.arange(runs.done + 1, runs.done + chunk + 1), (len(experiments), chunk)
         )
         metrics["seconds"] = np.broadcast_to(taken + elapsed / len(experiments), (len(experiments), chunk))
-        done += chunk
-        for i, (experiment, log) in enumerate(zip(experiments, logs, strict=True)):
-            rows = {name: metrics[name][i] for name in columns}
-            history[i] = {
-                name: np.concatenate([history[i][name], rows[name]]) if history[i] else rows[name]
-                for name in columns
-            }
-            log.log(rows)
-            every = experiment.checkpoint_every
-            if experiment.output_dir is not None and every is not None and done % every == 0:
-                own = state if len(experiments) == 1 else _index(state, i)
-                save_checkpoint(experiment.output_dir, own, history[i], experiment.checkpoint_keep)
-        bar.update(chunk)
-        bar.set_postfix(
-            best=f"{metrics['max_fitness'][:, -1].max():.2f}",
-            coverage=f"{100 * metrics['coverage'][:, -1].mean():.1f}%",
+        runs.done += chunk
+        rows = [{name: metrics[name][i] for name in columns} for i in range(len(experiments))]
+        runs.history = [
+            {name: np.concatenate([old[name], new[name]]) if old else new[name] for name in columns}
+            for old, new in zip(runs.history, rows, strict=True)
+        ]
+        for step in steps:
+            step.after_chunk(runs, rows)
+    for step in steps:
+        step.end(runs)
+    return [
+        RunResult(
+            state=runs.own(runs.state, i),
+            metrics=runs.history[i],
+            solved_threshold=env.solved_threshold,
+            output_dir=experiment.output_dir,
         )
-    bar.close()
-    results = []
-    for i, (experiment, log) in enumerate(zip(experiments, logs, strict=True)):
-        final = state if len(experiments) == 1 else _index(state, i)
-        own = algorithm if len(experiments) == 1 else _index(algorithm, i)
-        log.close()
-        if experiment.output_dir is not None:
-            write_results(experiment.output_dir, env, own, final, history[i], experiment.batch_size)
-        results.append(
-            RunResult(
-                state=final,
-                metrics=history[i],
-                solved_threshold=env.solved_threshold,
-                output_dir=experiment.output_dir,
-            )
-        )
-    return results
+        for i, experiment in enumerate(experiments)
+    ]
