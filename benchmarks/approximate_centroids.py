@@ -51,7 +51,7 @@ def tessellations(
             jax.random.uniform(keys[1], (points, OCCUPANCY_DIM), minval=lower, maxval=upper),
         ),
         "archive": (
-            dirichlet_centroids(n_centroids, ARCHIVE_DIM, key=keys[2]),
+            dirichlet_centroids(n_centroids, ARCHIVE_DIM, key=keys[2], alpha=1.0),
             jax.random.dirichlet(keys[3], jnp.ones(ARCHIVE_DIM), (descriptors,)),
         ),
     }

@@ -24,7 +24,7 @@ import numpy as np
 
 from qdframe.analysis.finished_run import load_run
 from qdframe.core.types import policy_keys
-from qdframe.scorers.rollout import RolloutScorer
+from qdframe.scorers.rollout import RolloutScorerConfig
 
 
 def rescore(directory: Path, starts: int, seed: int) -> dict:
@@ -33,7 +33,7 @@ def rescore(directory: Path, starts: int, seed: int) -> dict:
     index = run.elite("best")
     archive = run.archive
     elite = jax.tree.map(lambda leaf: leaf[index : index + 1], archive.genotypes)
-    scorer = RolloutScorer(env=run.env, start_key=jax.random.key(seed), random_starts=True, repeats=starts)
+    scorer = RolloutScorerConfig(random_starts=True, repeats=starts).build(run.env, key=jax.random.key(seed))
     _, rollout = eqx.filter_jit(scorer)(elite, keys=policy_keys(jax.random.key(seed), 1))
     return {
         "stored": float(archive.fitness[index]),

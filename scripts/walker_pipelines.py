@@ -50,7 +50,7 @@ from qdframe.app.sources import load_raw
 from qdframe.core.types import Rollout, policy_keys, population_size
 from qdframe.descriptors.foot_contact import FootContactConfig
 from qdframe.envs.walker2d import Walker2DConfig
-from qdframe.scorers.rollout import RolloutScorer, RolloutScorerConfig
+from qdframe.scorers.rollout import RolloutScorerConfig
 
 POSTURE = jnp.array([-0.2, -0.3, 0.0, -0.2, -0.3, 0.0])
 """Joint-angle targets of the PD gaits: hips and knees slightly bent, ankles level."""
@@ -259,7 +259,7 @@ def smoke_runs(backends: list[str], generations: int, episode: int, seeds: list[
             elites = jax.tree.map(lambda leaf, rows=filled: leaf[rows], archive.genotypes)
             carried = []
             for other, env in envs.items():
-                scorer = RolloutScorer(env=env, start_key=start_key(seed))
+                scorer = RolloutScorerConfig().build(env, key=start_key(seed))
                 keys = policy_keys(jax.random.key(0), population_size(elites))
                 fitness = np.asarray(eqx.filter_jit(scorer)(elites, keys=keys)[0])
                 carried.append((other, fitness.max(), fitness.mean()))

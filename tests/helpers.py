@@ -6,7 +6,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from qdframe.archives import CVTArchive, CVTArchiveConfig, UnstructuredArchive, UnstructuredArchiveConfig
 from qdframe.core.types import Evaluation, Rollout, policy_keys
+from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
+
+
+def defaults(config: type, *fields: str, **changes) -> dict:
+    """The defaults of ``config``'s (pydantic) ``fields``, with ``changes``: the one source of each.
+
+    For tests that make a module directly, since a module's fields have no defaults of their own.
+    """
+    values = {name: config.model_fields[name].get_default(call_default_factory=True) for name in fields}
+    return values | changes
 
 
 def make_rollout(
@@ -74,3 +85,22 @@ def equations(jaxpr: jax.extend.core.Jaxpr) -> Iterator[jax.extend.core.JaxprEqn
 def primitive_names(function, *arguments) -> set[str]:
     """The names of the primitives ``function(*arguments)`` traces to."""
     return {equation.primitive.name for equation in equations(jax.make_jaxpr(function)(*arguments).jaxpr)}
+
+
+def cvt_archive(centroids, genotype_example, extras_example=None) -> CVTArchive:
+    """An empty `CVTArchive` over ``centroids`` with the ``cvt`` config's search."""
+    options = defaults(CVTArchiveConfig, "search", "recall_target")
+    return CVTArchive(centroids, genotype_example, extras_example, **options)
+
+
+def unstructured_archive(capacity, descriptor_size, genotype_example, extras_example=None, **options):
+    """An empty `UnstructuredArchive` with the ``unstructured`` config's defaults, but for ``options``."""
+    fields = ("threshold", "target_size", "control", "control_every", "gain")
+    settings = defaults(UnstructuredArchiveConfig, *fields, **options)
+    return UnstructuredArchive(capacity, descriptor_size, genotype_example, extras_example, **settings)
+
+
+def occupancy(bins, bounds, **options) -> Occupancy:
+    """An `Occupancy` descriptor over ``bins`` with the ``occupancy`` config's defaults but ``options``."""
+    fields = ("parts", "squash", "chunk_size", "search", "recall_target")
+    return Occupancy(bins, bounds, **defaults(OccupancyConfig, *fields, **options))

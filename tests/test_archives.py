@@ -16,12 +16,11 @@ from qdframe.archives import (
     CVTArchive,
     CVTArchiveConfig,
     GridArchive,
-    UnstructuredArchive,
 )
 from qdframe.descriptors.occupancy import OccupancyConfig
-from qdframe.envs.point_maze import PointMaze
+from qdframe.envs.point_maze import PointMazeConfig
 
-from helpers import primitive_names
+from helpers import cvt_archive, primitive_names, unstructured_archive
 
 CENTROIDS = jnp.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.5, 0.5]])
 GENOTYPE = {"w": jnp.zeros(3)}
@@ -29,7 +28,7 @@ EXTRAS = {"features": jax.ShapeDtypeStruct((2,), jnp.float32), "count": jax.Shap
 """One elite's extras as `Experiment.build` passes them: shapes and dtypes only."""
 
 ARCHIVES = {
-    "cvt": lambda extras=None: CVTArchive(CENTROIDS, GENOTYPE, extras),
+    "cvt": lambda extras=None: cvt_archive(CENTROIDS, GENOTYPE, extras),
     "grid": lambda extras=None: GridArchive(jnp.zeros(2), jnp.ones(2), (3, 3), GENOTYPE, extras),
 }
 
@@ -164,7 +163,7 @@ def test_unstructured_insertion_does_not_depend_on_candidate_order(first, batch,
     """
     descriptors, fitness, genotypes = batch
     order = np.random.default_rng(seed).permutation(len(fitness))
-    empty_archive = UnstructuredArchive(4, 2, GENOTYPE, threshold=0.25, control=False)
+    empty_archive = unstructured_archive(4, 2, GENOTYPE, threshold=0.25, control=False)
     start, _, _ = add(empty_archive, first[0], first[1], first[2])
     one, status, improvement = add(start, descriptors, fitness, genotypes)
     other, permuted_status, permuted_improvement = add(
@@ -259,7 +258,7 @@ def test_extras_move_with_their_elite(kind):
 
 
 def test_redescribe_reinserts_every_elite_and_the_fitter_of_two_in_one_niche_stays():
-    archive = CVTArchive(CENTROIDS, GENOTYPE, {"features": jax.ShapeDtypeStruct((1,), jnp.float32)})
+    archive = cvt_archive(CENTROIDS, GENOTYPE, {"features": jax.ShapeDtypeStruct((1,), jnp.float32)})
     elites = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])  # niches 0, 1 and 3
     features = {"features": jnp.array([[10.0], [30.0], [20.0]])}
     archive, _, _ = add(archive, elites, np.array([1.0, 3.0, 2.0]), extras=features)
@@ -311,7 +310,7 @@ def test_sampling_draws_only_filled_niches():
 
 def test_cvt_search_option_reaches_the_archive_and_agrees_on_cpu():
     """The niches of 1001 Dirichlet centroids, found by approx_min_k, are the exact ones on CPU."""
-    descriptor = OccupancyConfig(bins=8, samples=100).build(PointMaze(), key=jax.random.key(0))
+    descriptor = OccupancyConfig(bins=8, samples=100).build(PointMazeConfig().build(), key=jax.random.key(0))
     exact, approximate = (
         CVTArchiveConfig(generator="dirichlet", search=search, recall_target=0.9).build(
             descriptor, GENOTYPE, None, key=jax.random.key(1)

@@ -6,11 +6,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from qdframe.archives import CVTArchive
 from qdframe.descriptors import AutoencoderConfig, AutoencoderState, LSTMAutoencoder, MLPAutoencoder
 from qdframe.envs.point_maze import PointMazeConfig
 
-from helpers import make_evaluation, make_rollout, prefix_mask
+from helpers import cvt_archive, make_evaluation, make_rollout, prefix_mask
 
 ENV = PointMazeConfig(episode_length=30).build()
 SMALL = {"epochs": 3, "late_epochs": 1, "late_after": 20, "steps_per_epoch": 4, "batch_size": 8}
@@ -107,7 +106,7 @@ CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]], np.float32)
 def archive_with(descriptor, features, filled):
     """A CVT archive whose niche ``i`` holds row ``i`` of ``features`` where ``filled`` (geometry unused)."""
     example = jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), features)
-    archive = CVTArchive(jnp.asarray(CORNERS), {"w": jnp.zeros(1)}, example)
+    archive = cvt_archive(jnp.asarray(CORNERS), {"w": jnp.zeros(1)}, example)
     rows = np.flatnonzero(filled)
     taken = jax.tree.map(lambda leaf: leaf[rows], features)
     return archive.add(

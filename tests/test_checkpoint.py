@@ -15,10 +15,11 @@ import yaml
 
 from qdframe import Experiment, QDState
 from qdframe.app.cli import main
-from qdframe.archives import CVTArchive
 from qdframe.engine.checkpoint import ResumeError, checkpoints, load_latest, save_checkpoint
 from qdframe.engine.outputs import OutputDirectoryError
 from qdframe.nn.replay import ReplayBuffer
+
+from helpers import cvt_archive
 
 TINY = {
     "env": {"name": "point-maze", "episode_length": 30},
@@ -66,7 +67,7 @@ def test_checkpoint_every_must_fall_on_chunk_ends():
 def test_a_checkpoint_of_an_older_state_layout_is_skipped_with_a_clear_warning(tmp_path):
     # Replay buffers gained ``truncations``: a checkpoint written before has no such array.
     state = QDState(
-        archive=CVTArchive(jnp.eye(2), {"w": jnp.zeros(3)}),
+        archive=cvt_archive(jnp.eye(2), {"w": jnp.zeros(3)}),
         emitter_state=ReplayBuffer(4, 2, 1),
         descriptor_state=None,
         key=jax.random.key(0),

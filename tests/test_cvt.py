@@ -60,7 +60,7 @@ def test_kmeans_centroids_cover_the_box_evenly():
 
 
 def test_dirichlet_centroids_lie_on_the_simplex():
-    centroids = np.asarray(dirichlet_centroids(50, 7, key=jax.random.key(0)))
+    centroids = np.asarray(dirichlet_centroids(50, 7, key=jax.random.key(0), alpha=1.0))
     assert centroids.shape == (50, 7)
     assert (centroids >= 0).all()
     np.testing.assert_allclose(centroids.sum(axis=1), 1.0, rtol=1e-5)

@@ -19,11 +19,13 @@ from qdframe.descriptors.last_position import LastPosition
 from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
 from qdframe.descriptors.random import RandomNiche
 from qdframe.descriptors.snapshots import Snapshots, SnapshotsConfig
-from qdframe.envs.point_maze import PointMaze
+from qdframe.envs.point_maze import PointMaze, PointMazeConfig
 
-from helpers import describe, make_rollout, prefix_mask, primitive_names
+from helpers import defaults, describe, make_rollout, occupancy, prefix_mask, primitive_names
 
 KEY = jax.random.key(0)
+POINT_MAZE = defaults(PointMazeConfig, "episode_length")
+"""The options of a Point-Maze subclass made directly."""
 UNBOUNDED = ((-math.inf, -math.inf), (math.inf, math.inf))
 SQUASHES = ("all", "unbounded", "none")
 
@@ -31,7 +33,7 @@ SQUASHES = ("all", "unbounded", "none")
 def corner_bins() -> Occupancy:
     """Four bins in the (unbounded) state plane at the corners of [-0.5, 0.5]^2."""
     bins = jnp.array([[-0.5, -0.5], [0.5, -0.5], [-0.5, 0.5], [0.5, 0.5]])
-    return Occupancy(bins, UNBOUNDED, parts="state")
+    return occupancy(bins, UNBOUNDED, parts="state")
 
 
 class HalfBounded(PointMaze):
@@ -70,7 +72,7 @@ class ThreeActions(PointMaze):
 @pytest.mark.parametrize(("parts", "dim"), [("state", 2), ("action", 3), ("state-action", 5)])
 def test_occupancy_parts_choose_the_binned_dimensions_and_their_bounds(parts, dim):
     config = OccupancyConfig(bins=8, samples=500, parts=parts)
-    descriptor = config.build(ThreeActions(), key=KEY)
+    descriptor = config.build(ThreeActions(**POINT_MAZE), key=KEY)
     assert descriptor.bins.shape == (8, dim)
     assert descriptor.space == Simplex(8) and descriptor.size == 8
     low = {"state": [-1, -1], "action": [-1, -2, -np.inf], "state-action": [-1, -1, -1, -2, -np.inf]}[parts]
@@ -88,13 +90,13 @@ def test_occupancy_maps_bounded_coordinates_affinely_and_squashes_the_rest():
         "none": points,
     }
     for squash in SQUASHES:
-        descriptor = Occupancy(jnp.zeros((3, 4)), bounds, parts="state", squash=squash)
+        descriptor = occupancy(jnp.zeros((3, 4)), bounds, parts="state", squash=squash)
         np.testing.assert_allclose(descriptor.to_cube(points), expected[squash], rtol=1e-6, err_msg=squash)
 
 
 def corner_run(steps: int = 30):
     """A Point-Maze rollout that moves at full speed (+1, -1), into the arena's corner (1, -1)."""
-    env = PointMaze()
+    env = PointMazeConfig().build()
     action = jnp.array([1.0, -1.0])
 
     def step(state, _):
@@ -110,7 +112,7 @@ def test_point_maze_pairs_reach_the_outer_bins_unless_all_are_squashed(squash):
     # coordinate below tanh(1) = 0.76 < 0.8, nearer to the inner bin; the arena's and the
     # actions' bounds, mapped as they are, reach the outer one.
     corner = jnp.array([1.0, -1.0, 1.0, -1.0])
-    descriptor = OccupancyConfig(bins=2, samples=100, squash=squash).build(PointMaze(), key=KEY)
+    descriptor = OccupancyConfig(bins=2, samples=100, squash=squash).build(PointMazeConfig().build(), key=KEY)
     descriptor = eqx.tree_at(lambda d: d.bins, descriptor, jnp.stack([0.6 * corner, corner]))
     rollout = corner_run()
     assert np.asarray(rollout.observations)[0, -1].tolist() == [1.0, -1.0]  # the corner was reached
@@ -135,7 +137,9 @@ def test_occupancy_search_option_reaches_the_bins_search_and_agrees_on_cpu():
         prefix_mask([30, 20, 10, 1], 30),
     )
     exact, approximate = (
-        OccupancyConfig(bins=64, samples=500, search=search, recall_target=0.9).build(PointMaze(), key=KEY)
+        OccupancyConfig(bins=64, samples=500, search=search, recall_target=0.9).build(
+            PointMazeConfig().build(), key=KEY
+        )
         for search in ("exact", "approximate")
     )
     assert (approximate.search, approximate.recall_target) == ("approximate", 0.9)
@@ -156,9 +160,9 @@ def test_occupancy_build_checks_the_tasks_bounds():
             return (-1.0, 0.0), (1.0, 0.0)
 
     with pytest.raises(ValueError, match="3 and 3 bounds for 4 state-action coordinates"):
-        OccupancyConfig(bins=8, samples=100).build(TooFew(), key=KEY)
+        OccupancyConfig(bins=8, samples=100).build(TooFew(**POINT_MAZE), key=KEY)
     with pytest.raises(ValueError, match="state bounds need low < high"):
-        OccupancyConfig(bins=8, samples=100, parts="state").build(Empty(), key=KEY)
+        OccupancyConfig(bins=8, samples=100, parts="state").build(Empty(**POINT_MAZE), key=KEY)
 
 
 def test_occupancy_pools_repeats_before_normalising():
@@ -180,7 +184,9 @@ def test_occupancy_pools_repeats_before_normalising():
     lengths=st.lists(st.integers(1, 7), min_size=3, max_size=3),
 )
 def test_occupancy_is_a_distribution_over_bins(squash, observations, actions, lengths):
-    descriptor = OccupancyConfig(bins=16, samples=200, squash=squash).build(HalfBounded(), key=KEY)
+    descriptor = OccupancyConfig(bins=16, samples=200, squash=squash).build(
+        HalfBounded(**POINT_MAZE), key=KEY
+    )
     rollout = make_rollout(observations, actions, prefix_mask(lengths, 7))
     histogram = np.asarray(describe(descriptor, rollout))
     assert histogram.shape == (3, 16)
@@ -231,14 +237,14 @@ def test_foot_contact_needs_a_task_that_records_feet():
     with pytest.raises(
         ValueError, match=r"records no 'feet' contacts for foot-contact \(its rollouts' extras: position"
     ):
-        FootContactConfig().build(PointMaze(), key=KEY)
+        FootContactConfig().build(PointMazeConfig().build(), key=KEY)
 
 
 def test_snapshots_take_evenly_spaced_valid_states_ending_with_the_final_one():
     time = 8
     observations = np.stack([np.arange(time), -np.arange(time)], axis=-1)[None].astype(np.float32) / 10
     rollout = make_rollout(observations, np.zeros((1, time, 2)), prefix_mask([6], time))
-    descriptor = Snapshots(n=3, bounds=((-np.inf,) * 2, (np.inf,) * 2))
+    descriptor = Snapshots(n=3, bounds=((-np.inf,) * 2, (np.inf,) * 2), **defaults(SnapshotsConfig, "squash"))
     # 6 valid steps: the states after steps 1, 3 and 5 (= observations 2, 4 and 6).
     expected = np.tanh(np.array([[0.2, -0.2, 0.4, -0.4, 0.6, -0.6]]))
     np.testing.assert_allclose(describe(descriptor, rollout), expected, rtol=1e-6)
@@ -257,7 +263,7 @@ def test_snapshots_squash_only_what_the_task_leaves_unbounded(squash, expected):
 
 
 def test_snapshots_read_point_maze_bounds_and_keep_its_positions():
-    descriptor = SnapshotsConfig(n=2).build(PointMaze(), key=KEY)
+    descriptor = SnapshotsConfig(n=2).build(PointMazeConfig().build(), key=KEY)
     rollout = make_rollout(np.full((1, 4, 2), 0.95, np.float32), np.zeros((1, 4, 2)), np.ones((1, 4)))
     np.testing.assert_allclose(describe(descriptor, rollout), [[0.95] * 4], rtol=1e-6)
 

@@ -11,9 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from qdframe import Experiment
-from qdframe.archives import UnstructuredArchive
 from qdframe.engine.assembly import features_example
 from qdframe.engine.map_elites import MAPElites
+
+from helpers import unstructured_archive
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
@@ -43,7 +44,7 @@ def test_the_stateful_plugin_descriptor_of_the_docs_recentres_and_the_loop_redes
     make_policy = experiment.policy.build(env)
     population = eqx.filter_vmap(make_policy)(jax.random.split(jax.random.key(2), 16))
     extras = features_example(scorer, descriptor, population)
-    archive = UnstructuredArchive(64, 2, make_policy(jax.random.key(3)), extras, threshold=0.05)
+    archive = unstructured_archive(64, 2, make_policy(jax.random.key(3)), extras, threshold=0.05)
     algorithm = MAPElites(
         scorer=scorer,
         descriptor=descriptor,

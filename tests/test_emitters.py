@@ -13,14 +13,14 @@ from qdframe.archives import CVTArchive
 from qdframe.core.registry import components, lookup
 from qdframe.emitters import Mixture, PGAMEConfig
 from qdframe.emitters.iso_line import IsoLine
-from qdframe.policies.mlp import MLPPolicy
+from qdframe.policies.mlp import MLPConfig, MLPPolicy
 
-from helpers import make_evaluation, make_rollout, prefix_mask
+from helpers import cvt_archive, defaults, make_evaluation, make_rollout, prefix_mask
 
 
 def archive_with(parents: np.ndarray) -> CVTArchive:
     centroids = jnp.asarray(np.eye(len(parents), dtype=np.float32))
-    archive = CVTArchive(centroids, {"w": jnp.zeros(parents.shape[1])})
+    archive = cvt_archive(centroids, {"w": jnp.zeros(parents.shape[1])})
     archive, _, _ = archive.add({"w": jnp.asarray(parents)}, centroids, jnp.zeros(len(parents)))
     return archive
 
@@ -122,8 +122,10 @@ def test_pga_me_stores_every_transition_of_the_batch_and_the_ga_sees_its_own():
     env = lookup("envs", "point-maze")().build()
     mixture = PGAMEConfig(td3={"critic_training_steps": 1, "replay_size": 1000}).build(env, 6)
     assert mixture.sees_all == (True, False) and mixture.offsets == (0, 3)
-    policies = jax.vmap(lambda k: MLPPolicy(2, 2, (4,), key=k))(jax.random.split(jax.random.key(1), 6))
-    archive = CVTArchive(jnp.eye(2), jax.tree.map(lambda leaf: leaf[0], policies))
+    policies = jax.vmap(lambda k: MLPPolicy(2, 2, (4,), **defaults(MLPConfig, "activation", "init"), key=k))(
+        jax.random.split(jax.random.key(1), 6)
+    )
+    archive = cvt_archive(jnp.eye(2), jax.tree.map(lambda leaf: leaf[0], policies))
     observations = np.random.default_rng(0).uniform(-1, 1, (6, 5, 2)).astype(np.float32)
     mask = prefix_mask([5, 4, 3, 2, 1, 5], 5)
     evaluation = make_evaluation(policies, make_rollout(observations, np.zeros((6, 5, 2)), mask))

@@ -9,13 +9,16 @@ import numpy as np
 import pytest
 
 from qdframe import Emitter, Experiment, MAPElites
-from qdframe.archives import NEW_NICHE, CVTArchive
+from qdframe.archives import NEW_NICHE
 from qdframe.core.cvt import kmeans_centroids
 from qdframe.core.spaces import Box
 from qdframe.core.types import policy_keys, population_size
 from qdframe.emitters import IsoLine
+from qdframe.emitters.iso_line import IsoLineConfig
 from qdframe.engine.assembly import features_example
 from qdframe.engine.map_elites import run_compiled
+
+from helpers import cvt_archive, defaults
 
 EXPERIMENT = Experiment.model_validate(
     {
@@ -111,7 +114,7 @@ class NewNiches(eqx.Module):
 
 
 def test_an_emitter_defined_outside_qdframe_reads_the_status_of_its_offspring(assembly):
-    emitter = NewNiches(IsoLine(batch_size=16))
+    emitter = NewNiches(IsoLine(batch_size=16, **defaults(IsoLineConfig, "iso_sigma", "line_sigma")))
     assert isinstance(emitter, Emitter)
     algorithm = eqx.tree_at(lambda a: a.emitter, assembly.algorithm, emitter)
     state = eqx.filter_jit(MAPElites.init)(
@@ -183,7 +186,7 @@ def test_a_learned_descriptor_describes_the_initial_population_trained_and_redes
     centroids = kmeans_centroids(64, lower, upper, key=jax.random.key(3), samples=2000)
     genotype = jax.tree.map(lambda leaf: leaf[0], population)
     state = eqx.filter_jit(MAPElites.init)(
-        algorithm, CVTArchive(centroids, genotype, extras), population, key=jax.random.key(1)
+        algorithm, cvt_archive(centroids, genotype, extras), population, key=jax.random.key(1)
     )
     # The initial population is described by the state trained on it, not by an untrained one.
     final = descriptor.features(

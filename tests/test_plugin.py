@@ -24,13 +24,12 @@ import numpy as np
 import pytest
 from jaxtyping import install_import_hook
 
-from qdframe.archives import CVTArchive
 from qdframe.core.protocols import Descriptor
 from qdframe.core.spaces import Box
 from qdframe.core.types import Rollout
 from qdframe.envs.point_maze import PointMazeConfig
 
-from helpers import describe, make_evaluation
+from helpers import cvt_archive, describe, make_evaluation
 
 PLUGIN = Path(__file__).resolve().parents[1] / "plugins" / "qdframe-example"
 TIMEOUT = 600
@@ -146,7 +145,7 @@ def test_mean_position_averages_valid_steps_and_repeats(monkeypatch: pytest.Monk
     state = descriptor.init({}, key=jax.random.key(1))
     values = describe(descriptor, rollout, state)
     np.testing.assert_allclose(values, [[0.25, 0.3], [-1.0, 0.5]], rtol=1e-6)
-    archive = CVTArchive(jnp.eye(2), {"w": jnp.zeros(1)})
+    archive = cvt_archive(jnp.eye(2), {"w": jnp.zeros(1)})
     state, changed = descriptor.update(
         state,
         archive,

@@ -9,12 +9,12 @@ import pytest
 from brax.envs.base import Env as BraxEnv
 from brax.envs.wrappers import training
 
-from qdframe.envs.point_maze import GOAL, PointMaze
+from qdframe.envs.point_maze import GOAL, PointMaze, PointMazeConfig
 
 
 @pytest.fixture
 def env() -> PointMaze:
-    return PointMaze()
+    return PointMazeConfig().build()
 
 
 def at(env: PointMaze, x: float, y: float):

@@ -11,7 +11,8 @@ from qdframe import Archive, Descriptor, Emitter, Env, Scorer
 from qdframe.core.registry import RegistryError, components, lookup
 from qdframe.core.spaces import AbstractSpace
 from qdframe.core.types import Rollout
-from qdframe.descriptors.occupancy import Occupancy
+
+from helpers import occupancy
 
 KEY = jax.random.key(0)
 ENV = lookup("envs", "point-maze")().build()
@@ -101,7 +102,7 @@ def test_occupancy_memory_is_bounded_on_ant_maze_sized_rollouts():
     batch, time, obs, action, bins = 128, 3000, 101, 8, 501
     # Unbounded observations and bounded actions: both branches of the default squash.
     bounds = ((-math.inf,) * obs + (-1.0,) * action, (math.inf,) * obs + (1.0,) * action)
-    descriptor = Occupancy(jnp.zeros((bins, obs + action)), bounds, chunk_size=1024)
+    descriptor = occupancy(jnp.zeros((bins, obs + action)), bounds, chunk_size=1024)
     rollout = jax.eval_shape(  # shapes only: nothing of this size is allocated
         lambda: Rollout(
             observations=jnp.zeros((batch, time, obs)),

@@ -7,12 +7,21 @@ import numpy as np
 
 from qdframe.core.types import policy_keys, population_size
 from qdframe.envs.point_maze import PointMaze
-from qdframe.policies.mlp import MLPPolicy
-from qdframe.scorers.rollout import RolloutScorer
+from qdframe.policies.mlp import MLPConfig, MLPPolicy
+from qdframe.scorers.rollout import RolloutScorer, RolloutScorerConfig
+
+from helpers import defaults
+
+MLP = defaults(MLPConfig, "activation", "init")
+
+
+def scoring(**options) -> dict:
+    """The scorer's options: the config's defaults with ``options``."""
+    return defaults(RolloutScorerConfig, "random_starts", "repeats", "chunk", **options)
 
 
 def population(n, *, key, hidden=(8,)):
-    return eqx.filter_vmap(lambda k: MLPPolicy(2, 2, hidden, key=k))(jax.random.split(key, n))
+    return eqx.filter_vmap(lambda k: MLPPolicy(2, 2, hidden, **MLP, key=k))(jax.random.split(key, n))
 
 
 def constant_policy(n, action):
@@ -31,7 +40,7 @@ def test_a_policy_that_reaches_the_goal_stops_counting_rewards():
             return state.replace(obs=position, pipeline_state=position, info={"position": position})
 
     env = NearGoal(episode_length=20)
-    scorer = RolloutScorer(env=env, start_key=jax.random.key(0))
+    scorer = RolloutScorer(env=env, start_key=jax.random.key(0), **scoring())
     constant = constant_policy(2, [0.0, 0.9])
     fitness, rollout = scorer(constant, keys=policy_keys(jax.random.key(1), population_size(constant)))
     mask = np.asarray(rollout.mask)
@@ -47,7 +56,7 @@ def test_a_policy_that_reaches_the_goal_stops_counting_rewards():
 def test_the_fixed_start_is_the_one_start_key_draws_for_every_policy_and_generation():
     env = PointMaze(episode_length=5)
     policies = population(4, key=jax.random.key(3))
-    fixed = RolloutScorer(env=env, start_key=jax.random.key(7))
+    fixed = RolloutScorer(env=env, start_key=jax.random.key(7), **scoring())
     _, first = fixed(policies, keys=policy_keys(jax.random.key(1), population_size(policies)))
     _, second = fixed(policies, keys=policy_keys(jax.random.key(2), population_size(policies)))
     expected = np.asarray(env.reset(jax.random.key(7)).obs)
@@ -60,7 +69,9 @@ def test_random_starts_draw_each_rollout_from_its_own_key_over_the_whole_start_b
     n, repeats = 256, 2
     policies = population(n, key=jax.random.key(3))
     keys = policy_keys(jax.random.key(1), n)
-    scorer = RolloutScorer(env=env, start_key=jax.random.key(7), random_starts=True, repeats=repeats)
+    scorer = RolloutScorer(
+        env=env, start_key=jax.random.key(7), **scoring(random_starts=True, repeats=repeats)
+    )
     _, rollout = scorer(policies, keys=keys)
     starts = np.asarray(rollout.observations[:, 0])
     # rollout j of policy b starts where the task's reset puts the j-th key split from b's key
@@ -76,7 +87,7 @@ def test_random_starts_draw_each_rollout_from_its_own_key_over_the_whole_start_b
 def test_repeats_roll_each_policy_out_several_times_and_average_fitness():
     env = PointMaze(episode_length=6)
     policies = population(3, key=jax.random.key(3))
-    scorer = RolloutScorer(env=env, start_key=jax.random.key(0), random_starts=True, repeats=4)
+    scorer = RolloutScorer(env=env, start_key=jax.random.key(0), **scoring(random_starts=True, repeats=4))
     fitness, rollout = scorer(policies, keys=policy_keys(jax.random.key(5), population_size(policies)))
     assert fitness.shape == (3,)
     assert rollout.observations.shape == (12, 6, 2) and rollout.repeats == 4
@@ -86,7 +97,7 @@ def test_repeats_roll_each_policy_out_several_times_and_average_fitness():
 
 def test_positions_are_recorded_after_each_step():
     env = PointMaze(episode_length=4)
-    scorer = RolloutScorer(env=env, start_key=jax.random.key(0))
+    scorer = RolloutScorer(env=env, start_key=jax.random.key(0), **scoring())
     pair = population(2, key=jax.random.key(1))
     _, rollout = scorer(pair, keys=policy_keys(jax.random.key(2), population_size(pair)))
     np.testing.assert_array_equal(rollout.extras["position"], rollout.next_observations())
@@ -96,8 +107,8 @@ def test_states_are_those_of_the_policys_first_rollout_alone():
     env = PointMaze(episode_length=40)
     one = population(1, key=jax.random.key(4))
     for scorer in (
-        RolloutScorer(env=env, start_key=jax.random.key(0)),
-        RolloutScorer(env=env, start_key=jax.random.key(0), random_starts=True, repeats=3),
+        RolloutScorer(env=env, start_key=jax.random.key(0), **scoring()),
+        RolloutScorer(env=env, start_key=jax.random.key(0), **scoring(random_starts=True, repeats=3)),
     ):
         keys = jax.random.split(jax.random.key(6), 1)
         _, rollout = scorer(one, keys=keys)

@@ -14,21 +14,19 @@ from qdframe import Experiment
 from qdframe.archives import CVTArchive
 from qdframe.emitters.pga_me import PGAMEConfig
 from qdframe.emitters.td3 import TD3, TD3Config, TD3State, TwinCritic, soft_update, value_loss
-from qdframe.envs.point_maze import PointMaze
+from qdframe.envs.point_maze import PointMazeConfig
 from qdframe.nn.replay import ReplayBuffer, Transitions
-from qdframe.policies.mlp import MLPPolicy
+from qdframe.policies.mlp import MLPConfig, MLPPolicy
 
-from helpers import make_evaluation, make_rollout
+from helpers import cvt_archive, defaults, make_evaluation, make_rollout
 
+MLP = defaults(MLPConfig, "activation", "init")
 QDAX = np.load(Path(__file__).parent / "data" / "td3_qdax.npz")
 """Recorded by ``tests/data/record_td3_qdax.py`` with QDax 0.5.0's PGA-ME emitter (see there)."""
 
 
-def tiny_td3(**options) -> TD3:
+def tiny_td3(batch_size: int = 4, **options) -> TD3:
     settings = dict(
-        batch_size=4,
-        observation_size=2,
-        action_size=2,
         critic_hidden=(32, 32),
         replay_size=4096,
         critic_learning_rate=3e-3,
@@ -38,13 +36,13 @@ def tiny_td3(**options) -> TD3:
         pg_training_steps=50,
         policy_learning_rate=1e-2,
     )
-    return TD3(**(settings | options))
+    return TD3Config(**(settings | options)).emitter(batch_size, observation_size=2, action_size=2)
 
 
 def archive_of_policies(n: int) -> CVTArchive:
-    policies = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), key=k))(jax.random.split(jax.random.key(1), n))
+    policies = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), **MLP, key=k))(jax.random.split(jax.random.key(1), n))
     centroids = jnp.eye(n, 2) + jnp.arange(n)[:, None].astype(jnp.float32)
-    archive = CVTArchive(centroids, jax.tree.map(lambda leaf: leaf[0], policies))
+    archive = cvt_archive(centroids, jax.tree.map(lambda leaf: leaf[0], policies))
     archive, _, _ = archive.add(policies, centroids, jnp.zeros(n))
     return archive
 
@@ -112,7 +110,7 @@ def test_policy_gradient_offspring_climb_the_critic(archive):
 
 def test_pga_me_gives_the_ga_the_floor_of_its_share_as_qdax_does():
     for batch, pg in ((128, 64), (5, 3), (7, 4)):
-        mixture = PGAMEConfig().build(PointMaze(), batch)
+        mixture = PGAMEConfig().build(PointMazeConfig().build(), batch)
         assert [emitter.batch_size for emitter in mixture.emitters] == [pg, batch - pg]
 
 
@@ -151,7 +149,9 @@ def test_a_pga_map_elites_run_improves_within_a_few_generations():
 
 def qdax_emitter(**options) -> TD3:
     """qdframe's defaults at the fixture's sizes: 2 policy-gradient offspring and the greedy actor."""
-    emitter = TD3(batch_size=3, observation_size=3, action_size=2, critic_hidden=(8, 8), transitions_batch=16)
+    emitter = TD3Config(critic_hidden=(8, 8), transitions_batch=16).emitter(
+        3, observation_size=3, action_size=2
+    )
     for name in ("critic_learning_rate", "greedy_learning_rate", "policy_learning_rate", "noise_clip"):
         assert getattr(emitter, name) == pytest.approx(float(QDAX[name]))
     for name in ("policy_noise", "discount", "reward_scale", "soft_tau", "policy_delay"):
@@ -167,7 +167,7 @@ def dense(prefix: str) -> tuple[jax.Array, jax.Array]:
 def policy_from(prefix: str) -> MLPPolicy:
     """QDax's policy MLP (``Dense_0`` relu, ``Dense_1`` tanh) as an `MLPPolicy`, batched if stored so."""
     layers = [dense(f"{prefix}/Dense_{i}") for i in range(2)]
-    template = MLPPolicy(3, 2, (8,), key=jax.random.key(0))
+    template = MLPPolicy(3, 2, (8,), **MLP, key=jax.random.key(0))
     return eqx.tree_at(
         lambda p: [leaf for layer in p.layers for leaf in (layer.weight, layer.bias)],
         template,
@@ -183,7 +183,9 @@ def critic_from(prefix: str) -> TwinCritic:
         leaves += [weight[:, :3], bias, weight[:, 3:]]
         for i in (1, 2):
             leaves += list(dense(f"{prefix}/MLP_{c}/Dense_{i}"))
-    template = TwinCritic(3, 2, (8, 8), key=jax.random.key(0))
+    template = TwinCritic(
+        3, 2, (8, 8), init=defaults(TD3Config, "critic_init")["critic_init"], key=jax.random.key(0)
+    )
     return eqx.tree_at(lambda t: critic_leaves(t), template, leaves)
 
 
@@ -358,7 +360,9 @@ def test_init_stores_the_initial_population_and_trains_only_if_asked(archive):
 
 def test_the_greedy_actor_starts_as_the_first_genotype_or_a_sampled_elite(archive):
     rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
-    outsiders = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), key=k))(jax.random.split(jax.random.key(9), 16))
+    outsiders = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), **MLP, key=k))(
+        jax.random.split(jax.random.key(9), 16)
+    )
     evaluation = make_evaluation(outsiders, rollout)
     first = tiny_td3().init(archive, evaluation, key=jax.random.key(0)).actor
     assert_tree_close(first, jax.tree.map(lambda leaf: leaf[0], outsiders), atol=0)
@@ -371,7 +375,9 @@ def test_critic_initialisation_is_lecun_uniform_or_equinox():
     def biases(critic):
         return [layer.bias for q in (critic.first, critic.second) for layer in (q.state_layer, *q.layers)]
 
-    lecun = TwinCritic(3, 2, (8, 8), key=jax.random.key(0))
+    lecun = TwinCritic(
+        3, 2, (8, 8), init=defaults(TD3Config, "critic_init")["critic_init"], key=jax.random.key(0)
+    )
     assert all(not np.any(bias) for bias in biases(lecun))
     # The split first layer is drawn as one layer over the 5 inputs of (s, a).
     first = jnp.concatenate([lecun.first.state_layer.weight, lecun.first.action_layer.weight], axis=1)

@@ -16,12 +16,13 @@ from qdframe.archives import (
     IMPROVED,
     NEW_NICHE,
     NOT_ADDED,
-    UnstructuredArchive,
     UnstructuredArchiveConfig,
 )
 from qdframe.core.protocols import Archive
 from qdframe.core.spaces import Unbounded
 from qdframe.descriptors import AbstractFixedDescriptor
+
+from helpers import unstructured_archive
 
 GENOTYPE = {"w": jnp.zeros(3)}
 
@@ -29,7 +30,7 @@ GENOTYPE = {"w": jnp.zeros(3)}
 def make(capacity=4, threshold=0.2, extras=None, **options):
     """An empty 2-d archive; the size control is off unless asked for."""
     options.setdefault("control", False)
-    return UnstructuredArchive(capacity, 2, GENOTYPE, extras, threshold=threshold, **options)
+    return unstructured_archive(capacity, 2, GENOTYPE, extras, threshold=threshold, **options)
 
 
 @eqx.filter_jit
@@ -256,7 +257,7 @@ SPREAD = np.stack(np.meshgrid(np.arange(5) * 0.3, np.arange(2) * 0.3), -1).resha
 
 
 def test_the_default_gain_moves_l_down_when_too_few_elites_and_up_when_too_many():
-    archive = UnstructuredArchive(1024, 2, GENOTYPE, threshold=0.2, target_size=500, control_every=1)
+    archive = unstructured_archive(1024, 2, GENOTYPE, threshold=0.2, target_size=500, control_every=1)
     assert archive.gain == 1e-5
     archive, _, _ = add(archive, SPREAD, np.arange(10.0))
     # error = 10 - 500; l += gain * error + gain * (error - 0)
@@ -264,13 +265,13 @@ def test_the_default_gain_moves_l_down_when_too_few_elites_and_up_when_too_many(
     assert float(archive.previous_error) == -490.0
     archive, _, _ = add(archive, SPREAD + 5.0, np.arange(10.0))
     assert float(archive.threshold) == pytest.approx(0.2 - 2 * 490e-5 - 480e-5 + 10e-5)
-    crowded = UnstructuredArchive(1024, 2, GENOTYPE, threshold=0.2, target_size=2, control_every=1)
+    crowded = unstructured_archive(1024, 2, GENOTYPE, threshold=0.2, target_size=2, control_every=1)
     crowded, _, _ = add(crowded, SPREAD, np.arange(10.0))
     assert float(crowded.threshold) == pytest.approx(0.2 + 2 * 8e-5)
 
 
 def test_l_moves_only_every_control_every_calls_stays_positive_and_not_at_all_without_control():
-    archive = UnstructuredArchive(8, 2, GENOTYPE, threshold=0.2, target_size=4, control_every=3, gain=1.0)
+    archive = unstructured_archive(8, 2, GENOTYPE, threshold=0.2, target_size=4, control_every=3, gain=1.0)
     for call in range(1, 4):
         archive, _, _ = add(archive, SPREAD[call : call + 1], [1.0])
         assert int(archive.additions) == call
@@ -296,18 +297,20 @@ def stream(archive, steps, seed):
 
 def test_size_control_brings_the_archive_within_ten_percent_of_its_target():
     # Vmapped over seeds, as experiments run them. A tenfold gain settles in 300 calls.
-    fast = UnstructuredArchive(1024, 2, GENOTYPE, threshold=0.2, target_size=500, control_every=10, gain=1e-4)
+    fast = unstructured_archive(
+        1024, 2, GENOTYPE, threshold=0.2, target_size=500, control_every=10, gain=1e-4
+    )
     archives, sizes = eqx.filter_jit(jax.vmap(lambda seed: stream(fast, 300, seed)))(jnp.arange(2))
     final, thresholds = np.asarray(sizes[:, -1]), np.asarray(archives.threshold)
     assert (np.abs(final - 500) <= 50).all(), f"sizes {final} (target 500), l {thresholds}"
     assert (thresholds < 0.2).all(), f"l {thresholds} should have shrunk from 0.2"
     # The default gain gets there too, in 1000 calls; without control l = 0.2 keeps ~25 elites.
-    default = UnstructuredArchive(1024, 2, GENOTYPE, threshold=0.2, target_size=500, control_every=10)
+    default = unstructured_archive(1024, 2, GENOTYPE, threshold=0.2, target_size=500, control_every=10)
     archive, sizes = eqx.filter_jit(stream)(default, 1000, 0)
     assert abs(int(sizes[-1]) - 500) <= 50, (
         f"size {int(sizes[-1])} (target 500), l {float(archive.threshold)}"
     )
-    off = UnstructuredArchive(1024, 2, GENOTYPE, threshold=0.2, control=False)
+    off = unstructured_archive(1024, 2, GENOTYPE, threshold=0.2, control=False)
     _, sizes = eqx.filter_jit(stream)(off, 100, 0)
     assert int(sizes[-1]) < 50, f"without control: {int(sizes[-1])} elites"
 

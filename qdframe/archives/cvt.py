@@ -37,8 +37,8 @@ class CVTArchive(AbstractTessellatedArchive):
         genotype_example: Genotypes,
         extras_example: PyTree = None,
         *,
-        search: Search = "exact",
-        recall_target: float = 0.95,
+        search: Search,
+        recall_target: float,
     ):
         self.centroids, self.search, self.recall_target = centroids, search, recall_target
         self.fitness, self.descriptors, self.genotypes, self.extras = empty_storage(

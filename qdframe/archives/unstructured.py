@@ -133,11 +133,11 @@ class UnstructuredArchive(eqx.Module):
         genotype_example: Genotypes,
         extras_example: PyTree = None,
         *,
-        threshold: float = 0.2,
-        target_size: int | None = None,
-        control: bool = True,
-        control_every: int = 10,
-        gain: float = 1e-5,
+        threshold: float,
+        target_size: int | None,
+        control: bool,
+        control_every: int,
+        gain: float,
     ):
         if threshold <= 0:
             raise ValueError(f"threshold must be positive, got {threshold}")

@@ -108,7 +108,7 @@ def _lloyd(
 
 
 def dirichlet_centroids(
-    n_centroids: int, dim: int, *, key: Key, alpha: float = 1.0
+    n_centroids: int, dim: int, *, key: Key, alpha: float
 ) -> Float[Array, "centroids dim"]:
     """Centroids on the probability simplex of ``dim`` coordinates.
 

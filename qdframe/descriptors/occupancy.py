@@ -55,11 +55,11 @@ class Occupancy(AbstractFixedDescriptor):
         self,
         bins: Float[Array, "bins dim"],
         bounds: Bounds,
-        parts: Parts = "state-action",
-        squash: Squash = "unbounded",
-        chunk_size: int = 1024,
-        search: Search = "exact",
-        recall_target: float = 0.95,
+        parts: Parts,
+        squash: Squash,
+        chunk_size: int,
+        search: Search,
+        recall_target: float,
     ):
         self.bins, self.parts, self.squash, self.chunk_size = bins, parts, squash, chunk_size
         self.search, self.recall_target = search, recall_target

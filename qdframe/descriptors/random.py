@@ -24,7 +24,7 @@ class RandomNiche(AbstractFixedDescriptor):
 
     space: Box
 
-    def __init__(self, k: int = 1):
+    def __init__(self, k: int):
         self.space = Box(jnp.zeros(k), jnp.ones(k))
 
     def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:

@@ -32,7 +32,7 @@ class Snapshots(AbstractFixedDescriptor):
     squash: Squash = eqx.field(static=True)
     space: Box
 
-    def __init__(self, n: int, bounds: Bounds, squash: Squash = "unbounded"):
+    def __init__(self, n: int, bounds: Bounds, squash: Squash):
         self.n, self.squash = n, squash
         self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
         self.space = Box(-jnp.ones(n * len(bounds[0])), jnp.ones(n * len(bounds[0])))

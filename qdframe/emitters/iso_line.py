@@ -22,8 +22,8 @@ class IsoLine(eqx.Module):
     """
 
     batch_size: int = eqx.field(static=True)
-    iso_sigma: float = eqx.field(static=True, default=0.005)
-    line_sigma: float = eqx.field(static=True, default=0.05)
+    iso_sigma: float = eqx.field(static=True)
+    line_sigma: float = eqx.field(static=True)
 
     def init(self, archive: Archive, evaluation: Evaluation, *, key: Key) -> None:
         """Stateless: ``None``."""

@@ -54,7 +54,7 @@ class QNetwork(eqx.Module):
         action_size: int,
         hidden: tuple[int, ...],
         *,
-        init: Init = "lecun-uniform",
+        init: Init,
         key: Key,
     ):
         keys = jax.random.split(key, len(hidden) + 2)
@@ -101,7 +101,7 @@ class TwinCritic(eqx.Module):
         action_size: int,
         hidden: tuple[int, ...],
         *,
-        init: Init = "lecun-uniform",
+        init: Init,
         key: Key,
     ):
         one, two = jax.random.split(key)
@@ -173,30 +173,26 @@ class TD3(eqx.Module):
     batch_size: int = eqx.field(static=True)
     observation_size: int = eqx.field(static=True)
     action_size: int = eqx.field(static=True)
-    critic_hidden: tuple[int, ...] = eqx.field(static=True, default=(64, 64))
-    replay_size: int = eqx.field(static=True, default=1_000_000)
-    critic_learning_rate: float = eqx.field(static=True, default=3e-4)
-    greedy_learning_rate: float = eqx.field(static=True, default=3e-4)
-    policy_learning_rate: float = eqx.field(static=True, default=1e-3)
-    noise_clip: float = eqx.field(static=True, default=0.5)
-    policy_noise: float = eqx.field(static=True, default=0.2)
-    discount: float = eqx.field(static=True, default=0.99)
-    reward_scale: float = eqx.field(static=True, default=1.0)
-    transitions_batch: int = eqx.field(static=True, default=256)
-    soft_tau: float = eqx.field(static=True, default=0.005)
-    critic_training_steps: int = eqx.field(static=True, default=300)
-    pg_training_steps: int = eqx.field(static=True, default=100)
-    policy_delay: int = eqx.field(static=True, default=2)
-    target_update: Literal["every-critic-step", "delayed"] = eqx.field(
-        static=True, default="every-critic-step"
-    )
-    greedy_batch: Literal["separate", "shared"] = eqx.field(static=True, default="separate")
-    train_on_init: bool = eqx.field(static=True, default=False)
-    greedy_start: Literal["first-genotype", "sampled-elite"] = eqx.field(
-        static=True, default="first-genotype"
-    )
-    truncation: Literal["mask", "bootstrap"] = eqx.field(static=True, default="mask")
-    critic_init: Init = eqx.field(static=True, default="lecun-uniform")
+    critic_hidden: tuple[int, ...] = eqx.field(static=True)
+    replay_size: int = eqx.field(static=True)
+    critic_learning_rate: float = eqx.field(static=True)
+    greedy_learning_rate: float = eqx.field(static=True)
+    policy_learning_rate: float = eqx.field(static=True)
+    noise_clip: float = eqx.field(static=True)
+    policy_noise: float = eqx.field(static=True)
+    discount: float = eqx.field(static=True)
+    reward_scale: float = eqx.field(static=True)
+    transitions_batch: int = eqx.field(static=True)
+    soft_tau: float = eqx.field(static=True)
+    critic_training_steps: int = eqx.field(static=True)
+    pg_training_steps: int = eqx.field(static=True)
+    policy_delay: int = eqx.field(static=True)
+    target_update: Literal["every-critic-step", "delayed"] = eqx.field(static=True)
+    greedy_batch: Literal["separate", "shared"] = eqx.field(static=True)
+    train_on_init: bool = eqx.field(static=True)
+    greedy_start: Literal["first-genotype", "sampled-elite"] = eqx.field(static=True)
+    truncation: Literal["mask", "bootstrap"] = eqx.field(static=True)
+    critic_init: Init = eqx.field(static=True)
 
     def init(self, archive: Archive, evaluation: Evaluation, *, key: Key) -> TD3State:
         """Fresh critics and a greedy actor; the initial population's transitions in the buffer.
@@ -383,14 +379,18 @@ class TD3Config(EmitterConfig):
     critic_init: Init = "lecun-uniform"
 
     def build(self, env: Env, batch_size: int) -> TD3:
-        """The emitter for ``batch_size`` offspring (the greedy actor among them)."""
+        """The emitter for ``batch_size`` offspring (the greedy actor among them) on ``env``."""
+        return self.emitter(batch_size, env.observation_size, env.action_size)
+
+    def emitter(self, batch_size: int, observation_size: int, action_size: int) -> TD3:
+        """The emitter for ``batch_size`` offspring on a task of these sizes (what `build` gives)."""
         if batch_size < 2:
             raise ValueError(
                 f"td3 needs a batch of at least 2 (offspring and greedy actor), got {batch_size}"
             )
         return TD3(
             batch_size=batch_size,
-            observation_size=env.observation_size,
-            action_size=env.action_size,
+            observation_size=observation_size,
+            action_size=action_size,
             **self.model_dump(exclude={"name"}),
         )

@@ -47,7 +47,7 @@ class PointMaze(eqx.Module, BraxEnv):
     0.5.0's task (``tests/test_point_maze.py`` replays its recorded episodes).
     """
 
-    episode_length: int = eqx.field(static=True, default=200)
+    episode_length: int = eqx.field(static=True)
 
     def reset(self, rng: Key) -> State:
         """Start at x ~ U[-0.1, 0.1], y ~ U[-1, -0.7]."""

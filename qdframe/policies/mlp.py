@@ -40,9 +40,9 @@ class MLPPolicy(eqx.Module):
         observation_size: int,
         action_size: int,
         hidden: tuple[int, ...],
-        activation: Literal["relu", "tanh"] = "relu",
+        activation: Literal["relu", "tanh"],
         *,
-        init: Init = "equinox",
+        init: Init,
         key: Key,
     ):
         sizes = (observation_size, *hidden, action_size)

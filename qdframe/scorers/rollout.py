@@ -34,9 +34,9 @@ class RolloutScorer(eqx.Module):
 
     env: Env
     start_key: Key
-    random_starts: bool = eqx.field(static=True, default=False)
-    repeats: int = eqx.field(static=True, default=1)
-    chunk: int = eqx.field(static=True, default=32)
+    random_starts: bool = eqx.field(static=True)
+    repeats: int = eqx.field(static=True)
+    chunk: int = eqx.field(static=True)
 
     def __call__(self, genotypes: Genotypes, *, keys: Keys) -> tuple[Fitness, Rollout]:
         """Fitness per policy (mean over repeats) and the full `Rollout`; random starts from ``keys``."""
