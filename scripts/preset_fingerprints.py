@@ -8,6 +8,9 @@ covers every leaf of the final state and every metric column, bit for bit.
     python scripts/preset_fingerprints.py --out before.json
     python scripts/preset_fingerprints.py --compare before.json
 
+``scripts/preset_fingerprints.json`` is the record of commit ``3efb017`` (the Point-Maze
+presets, ``ant-trap-smoke`` and ``walker2d-smoke``; Linux x86-64 CPU, the locked packages).
+
 ``--compare`` exits 1 and names the presets whose fingerprint moved.
 """
 
@@ -101,7 +104,10 @@ def main() -> int:
         arguments.out.write_text(json.dumps(prints, indent=1, sort_keys=True) + "\n")
     if arguments.compare:
         before = json.loads(arguments.compare.read_text())
-        moved = [name for name in prints if before.get(name) != prints[name]]
+        moved = [name for name in prints if before.get(name, prints[name]) != prints[name]]
+        unrecorded = [name for name in prints if name not in before]
+        if unrecorded:
+            print("not in the record: " + ", ".join(unrecorded))
         print("moved: " + (", ".join(moved) if moved else "none"))
         return 1 if moved else 0
     return 0
