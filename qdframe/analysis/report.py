@@ -219,7 +219,7 @@ def read_run(directory: Path) -> Run:
         task=task,
         seed=seed,
         algorithm=algorithm,
-        descriptor=None if algorithm == "ppo" else str(config.get("descriptor", {}).get("name")),
+        descriptor=None if algorithm == "ppo" else config.get("descriptor", {}).get("name"),
         env=env,
         metrics=read_metrics(directory / "metrics.csv"),
     )
