@@ -137,7 +137,8 @@ def plan(spec: StudySpec) -> list[Group]:
                 experiment = Experiment.model_validate(raw)
                 task = task or experiment.env.name
                 directory = spec.output_dir / task / method.name
-                experiment = _with_checkpoints(experiment, spec.checkpoints).replace(output_dir=directory)
+                every = _checkpoint_every(experiment, spec.checkpoints)
+                experiment = experiment.replace(output_dir=directory, checkpoint_every=every)
             except ValidationError as error:
                 where = f"{method.name}" + ("" if task is None else f" on {task}")
                 raise StudyError(f"method {where} ({source}): {format_validation_error(error)}") from error
@@ -146,12 +147,11 @@ def plan(spec: StudySpec) -> list[Group]:
     return groups
 
 
-def _with_checkpoints(experiment: Experiment, count: int) -> Experiment:
-    """``experiment`` writing about ``count`` checkpoints, if it is a MAP-Elites run that sets none."""
+def _checkpoint_every(experiment: Experiment, count: int) -> int | None:
+    """Its ``checkpoint_every``, or about ``count`` checkpoints for a MAP-Elites run that sets none."""
     if experiment.algorithm.name != "map-elites" or experiment.checkpoint_every is not None:
-        return experiment
-    every = experiment.log_every * max(1, math.ceil(experiment.generations / (count * experiment.log_every)))
-    return experiment.replace(checkpoint_every=every)
+        return experiment.checkpoint_every
+    return experiment.log_every * max(1, math.ceil(experiment.generations / (count * experiment.log_every)))
 
 
 def shard(groups: list[Group], index: int, count: int) -> list[Group]:
