@@ -7,7 +7,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 import pytest
 
 from qdframe import Experiment
@@ -15,6 +14,7 @@ from qdframe.archives import CVTArchive
 from qdframe.emitters.pga_me import PGAMEConfig
 from qdframe.emitters.td3 import TD3, TD3Config, TD3State, TwinCritic, soft_update, value_loss
 from qdframe.envs.point_maze import PointMazeConfig
+from qdframe.nn.optimise import adam
 from qdframe.nn.replay import ReplayBuffer, Transitions
 from qdframe.policies.mlp import MLPConfig, MLPPolicy
 
@@ -37,6 +37,13 @@ def tiny_td3(batch_size: int = 4, **options) -> TD3:
         policy_learning_rate=1e-2,
     )
     return TD3Config(**(settings | options)).emitter(batch_size, observation_size=2, action_size=2)
+
+
+def test_emitters_of_equal_configs_stack():
+    """Seeds side by side stack their emitters, so equal configs must give equal optimisers."""
+    first, second = tiny_td3(), tiny_td3()
+    assert jax.tree.structure(first) == jax.tree.structure(second)
+    assert jax.tree.structure(first) != jax.tree.structure(tiny_td3(policy_learning_rate=2e-2))
 
 
 def archive_of_policies(n: int) -> CVTArchive:
@@ -149,11 +156,13 @@ def test_a_pga_map_elites_run_improves_within_a_few_generations():
 
 def qdax_emitter(**options) -> TD3:
     """qdframe's defaults at the fixture's sizes: 2 policy-gradient offspring and the greedy actor."""
-    emitter = TD3Config(critic_hidden=(8, 8), transitions_batch=16).emitter(
-        3, observation_size=3, action_size=2
-    )
-    for name in ("critic_learning_rate", "greedy_learning_rate", "policy_learning_rate", "noise_clip"):
-        assert getattr(emitter, name) == pytest.approx(float(QDAX[name]))
+    config = TD3Config(critic_hidden=(8, 8), transitions_batch=16)
+    emitter = config.emitter(3, observation_size=3, action_size=2)
+    for part in ("critic", "greedy", "policy"):
+        rate = getattr(config, f"{part}_learning_rate")
+        assert rate == pytest.approx(float(QDAX[f"{part}_learning_rate"]))
+        assert getattr(emitter, f"{part}_optimiser") is adam(rate)
+    assert emitter.noise_clip == pytest.approx(float(QDAX["noise_clip"]))
     for name in ("policy_noise", "discount", "reward_scale", "soft_tau", "policy_delay"):
         assert getattr(emitter, name) == pytest.approx(float(QDAX[name]))
     return dataclasses.replace(emitter, **options)
@@ -219,8 +228,8 @@ def qdax_state(emitter: TD3, critic: str = "critic", target_critic: str = "targe
         target_critic=critic_from(target_critic),
         actor=actor,
         target_actor=policy_from("target_actor"),
-        critic_optimizer=optax.adam(emitter.critic_learning_rate).init(online),
-        actor_optimizer=optax.adam(emitter.greedy_learning_rate).init(actor),
+        critic_optimizer=emitter.critic_optimiser.init(online),
+        actor_optimizer=emitter.greedy_optimiser.init(actor),
         buffer=ReplayBuffer(16, 3, 2),
         steps=jnp.zeros((), jnp.int32),
     )

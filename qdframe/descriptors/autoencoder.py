@@ -15,7 +15,7 @@ from ..core.config import DescriptorConfig
 from ..core.protocols import Archive, Env
 from ..core.spaces import Unbounded
 from ..core.types import Descriptors, Evaluation, Key, Keys, Rollout
-from ..nn.optimise import adam_step
+from ..nn.optimise import adam, descend
 from ._autoencoders import AbstractAutoencoder, LSTMAutoencoder, MLPAutoencoder
 
 Inputs = Literal["observations", "observations-and-position", "position"]
@@ -49,7 +49,7 @@ class Autoencoder(eqx.Module):
     ``batch_size`` elites drawn with replacement, on data normalised by its own
     mean and deviation. ``restart`` trains from the initial weights each time
     (as QDax's example passes its initial parameters to every training), and
-    ``keep_optimiser`` carries Adam's moments over (QDax starts fresh ones).
+    ``keep_optimiser`` carries the ``optimiser``'s moments over (QDax starts fresh ones).
     """
 
     initial: AbstractAutoencoder
@@ -63,7 +63,7 @@ class Autoencoder(eqx.Module):
     late_after: int = eqx.field(static=True)
     steps_per_epoch: int = eqx.field(static=True)
     batch_size: int = eqx.field(static=True)
-    learning_rate: float = eqx.field(static=True)
+    optimiser: optax.GradientTransformation = eqx.field(static=True)
     restart: bool = eqx.field(static=True)
     keep_optimiser: bool = eqx.field(static=True)
     learned: ClassVar[bool] = True
@@ -109,7 +109,7 @@ class Autoencoder(eqx.Module):
         network = eqx.filter(self.initial, eqx.is_array)
         empty = AutoencoderState(
             network=network,
-            optimiser=self._adam().init(network),
+            optimiser=self.optimiser.init(network),
             mean=jnp.zeros(data.shape[-1]),
             std=jnp.ones(data.shape[-1]),
             loss=jnp.full((), jnp.nan),
@@ -143,9 +143,6 @@ class Autoencoder(eqx.Module):
         )
         return trained, due
 
-    def _adam(self) -> optax.GradientTransformation:
-        return optax.adam(self.learning_rate)
-
     def _train(
         self,
         state: AutoencoderState,
@@ -162,7 +159,7 @@ class Autoencoder(eqx.Module):
         state = eqx.tree_at(lambda s: (s.mean, s.std), state, (mean, std))
         normalised = self._normalised(state, data)
         network = eqx.filter(self.initial, eqx.is_array) if self.restart else state.network
-        optimiser = state.optimiser if self.keep_optimiser else self._adam().init(network)
+        optimiser = state.optimiser if self.keep_optimiser else self.optimiser.init(network)
         static = eqx.filter(self.initial, eqx.is_array, inverse=True)
         draw = jnp.where(jnp.any(valid), weight, 1.0)
 
@@ -171,7 +168,7 @@ class Autoencoder(eqx.Module):
             loss, grads = eqx.filter_value_and_grad(lambda n: eqx.combine(n, static).loss(normalised[rows]))(
                 network
             )
-            return adam_step(self.learning_rate, grads, optimiser, network), loss
+            return descend(self.optimiser, grads, optimiser, network), loss
 
         def epoch(carry, inputs):
             index, epoch_key = inputs
@@ -255,7 +252,7 @@ class AutoencoderConfig(DescriptorConfig):
             late_after=self.late_after,
             steps_per_epoch=self.steps_per_epoch,
             batch_size=self.batch_size,
-            learning_rate=self.learning_rate,
+            optimiser=adam(self.learning_rate),
             restart=self.restart,
             keep_optimiser=self.keep_optimiser,
         )

@@ -32,7 +32,7 @@ from ..core.config import EmitterConfig
 from ..core.protocols import Archive, Env
 from ..core.types import Evaluation, Genotypes, Key, Rollout
 from ..nn.layers import Init, linear
-from ..nn.optimise import adam_step
+from ..nn.optimise import adam, descend
 from ..nn.replay import ReplayBuffer, Transitions
 
 
@@ -150,6 +150,10 @@ def value_loss(policy: PyTree, q: QNetwork, observations: Float[Array, "n obs"])
 class TD3(eqx.Module):
     """Policy-gradient variation with a TD3 critic; ``batch_size`` includes the greedy actor.
 
+    The critics, the greedy actor and each policy-gradient offspring descend with
+    their own optax transformation (``critic_optimiser``, ``greedy_optimiser``,
+    ``policy_optimiser``; Adam from `TD3Config`).
+
     The options after ``policy_delay`` choose between QDax 0.5.0's behaviour
     (each default) and qdframe's earlier one:
 
@@ -175,9 +179,9 @@ class TD3(eqx.Module):
     action_size: int = eqx.field(static=True)
     critic_hidden: tuple[int, ...] = eqx.field(static=True)
     replay_size: int = eqx.field(static=True)
-    critic_learning_rate: float = eqx.field(static=True)
-    greedy_learning_rate: float = eqx.field(static=True)
-    policy_learning_rate: float = eqx.field(static=True)
+    critic_optimiser: optax.GradientTransformation = eqx.field(static=True)
+    greedy_optimiser: optax.GradientTransformation = eqx.field(static=True)
+    policy_optimiser: optax.GradientTransformation = eqx.field(static=True)
     noise_clip: float = eqx.field(static=True)
     policy_noise: float = eqx.field(static=True)
     discount: float = eqx.field(static=True)
@@ -212,8 +216,8 @@ class TD3(eqx.Module):
             target_critic=jax.tree.map(jnp.copy, critic),
             actor=actor,
             target_actor=jax.tree.map(jnp.copy, actor),
-            critic_optimizer=optax.adam(self.critic_learning_rate).init(critic),
-            actor_optimizer=optax.adam(self.greedy_learning_rate).init(actor),
+            critic_optimizer=self.critic_optimiser.init(critic),
+            actor_optimizer=self.greedy_optimiser.init(actor),
             buffer=ReplayBuffer(self.replay_size, self.observation_size, self.action_size),
             steps=jnp.zeros((), jnp.int32),
         )
@@ -271,9 +275,7 @@ class TD3(eqx.Module):
     def critic_step(self, state: TD3State, batch: Transitions, noise: Float[Array, "n action"]) -> TD3State:
         """One Adam step of the critics on ``batch`` (and, by default, the target critic's soft update)."""
         gradients = jax.grad(self.critic_loss)(state.critic, state, batch, noise)
-        critic, moments = adam_step(
-            self.critic_learning_rate, gradients, state.critic_optimizer, state.critic
-        )
+        critic, moments = descend(self.critic_optimiser, gradients, state.critic_optimizer, state.critic)
         target = (
             soft_update(state.target_critic, critic, self.soft_tau)
             if self.target_update == "every-critic-step"
@@ -291,7 +293,7 @@ class TD3(eqx.Module):
         Under ``target_update="delayed"`` the target critic is soft-updated here too.
         """
         gradients = jax.grad(value_loss)(state.actor, state.critic.first, batch.observations)
-        actor, moments = adam_step(self.greedy_learning_rate, gradients, state.actor_optimizer, state.actor)
+        actor, moments = descend(self.greedy_optimiser, gradients, state.actor_optimizer, state.actor)
         target_critic = (
             soft_update(state.target_critic, state.critic, self.soft_tau)
             if self.target_update == "delayed"
@@ -340,17 +342,18 @@ class TD3(eqx.Module):
                 def loss(policy: PyTree) -> Float[Array, ""]:
                     return -jnp.mean(jax.vmap(q.from_features)(state_features, act(policy, states)))
 
-                policy, moments = adam_step(
-                    self.policy_learning_rate, jax.grad(loss)(policy), moments, policy
-                )
+                policy, moments = descend(self.policy_optimiser, jax.grad(loss)(policy), moments, policy)
                 return (policy, moments), None
 
             (policy, _), _ = jax.lax.scan(
-                step, (policy, optax.adam(self.policy_learning_rate).init(policy)), (observations, features)
+                step, (policy, self.policy_optimiser.init(policy)), (observations, features)
             )
             return policy
 
         return jax.vmap(improve_one)(parents)
+
+
+LEARNING_RATES = ("critic_learning_rate", "greedy_learning_rate", "policy_learning_rate")
 
 
 class TD3Config(EmitterConfig):
@@ -392,5 +395,8 @@ class TD3Config(EmitterConfig):
             batch_size=batch_size,
             observation_size=observation_size,
             action_size=action_size,
-            **self.model_dump(exclude={"name"}),
+            critic_optimiser=adam(self.critic_learning_rate),
+            greedy_optimiser=adam(self.greedy_learning_rate),
+            policy_optimiser=adam(self.policy_learning_rate),
+            **self.model_dump(exclude={"name", *LEARNING_RATES}),
         )

@@ -1,20 +1,34 @@
-"""The one optimiser step that qdframe's learners share (TD3's networks, AURORA's autoencoder)."""
+"""Adam as the optax transformation qdframe's learners hold (TD3's networks, AURORA's autoencoder)."""
 
 from __future__ import annotations
+
+import functools
 
 import jax
 import optax
 from jaxtyping import PyTree
 
 
-def adam_step(
-    learning_rate: float, gradients: PyTree, moments: PyTree, params: PyTree
-) -> tuple[PyTree, PyTree]:
-    """One Adam step: the new parameters and moments.
+@functools.cache
+def adam(learning_rate: float) -> optax.GradientTransformation:
+    """Optax's Adam at ``learning_rate``, updating under JAX's standard dtype promotion.
 
-    Optax mixes its integer step count with floats, which JAX's strict dtype
-    promotion (on in qdframe's tests) refuses; the standard rules apply here.
+    Optax mixes its integer step count with floats, which the strict promotion of
+    qdframe's tests refuses. One object per rate: a module holds it as a static field,
+    and the modules built for several seeds must compare equal to be stacked.
     """
-    with jax.numpy_dtype_promotion("standard"):
-        updates, moments = optax.adam(learning_rate).update(gradients, moments)
-    return optax.apply_updates(params, updates), moments
+    transformation = optax.adam(learning_rate)
+
+    def update(updates: PyTree, state: optax.OptState, params: PyTree | None = None):
+        with jax.numpy_dtype_promotion("standard"):
+            return transformation.update(updates, state, params)
+
+    return optax.GradientTransformation(transformation.init, update)
+
+
+def descend(
+    optimiser: optax.GradientTransformation, gradients: PyTree, state: optax.OptState, params: PyTree
+) -> tuple[PyTree, optax.OptState]:
+    """One step of ``optimiser`` down ``gradients``: the new parameters and optimiser state."""
+    updates, state = optimiser.update(gradients, state, params)
+    return optax.apply_updates(params, updates), state
