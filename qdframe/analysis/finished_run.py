@@ -123,6 +123,7 @@ def load_run(directory: str | Path) -> FinishedRun:
     A MAP-Elites run is finished once it has written ``archive.npz`` (after its
     last generation); ``metrics.csv`` is read as the report reads it.
     """
+    # Not at the top: the report's tables load scipy, which `import qdframe` need not.
     from .report import ReportError, read_metrics
 
     directory = Path(directory)

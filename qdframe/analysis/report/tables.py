@@ -1,0 +1,362 @@
+"""The report's tables: the `Table` type and its builders, the paper's tables 1, 2 and 3, the
+Mann-Whitney U tests, the tasks and runs read, and a study beside a baseline study."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.stats import mannwhitneyu
+
+from ...engine.plots import SIGNIFICANCE_LEVELS
+from .paper import KEY_FIGURES
+from .records import Run, Study, Task
+
+Cell = float | int | str | None
+"""A table cell: a number, text (``""`` where there is nothing to compare), or ``None`` for n/a."""
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table for ``report.md``, ``tables/<name>.csv`` and ``tables/<name>.tex``.
+
+    Cells keep full precision (the CSV file); ``formats`` gives the format of a
+    column's numbers in Markdown and LaTeX (where not given ``.2f``, and ``+.2f``
+    for a ``(diff)`` column); ``note`` says in ``report.md`` what the numbers are.
+    """
+
+    name: str
+    title: str
+    columns: tuple[str, ...]
+    rows: tuple[tuple[Cell, ...], ...]
+    formats: Mapping[str, str] = field(default_factory=dict)
+    note: str = ""
+
+    def texts(self) -> list[list[str]]:
+        """The cells as Markdown and LaTeX show them: formatted numbers, ``n/a`` for none."""
+        return [
+            [self._text(cell, column) for cell, column in zip(row, self.columns, strict=True)]
+            for row in self.rows
+        ]
+
+    def _text(self, cell: Cell, column: str) -> str:
+        if isinstance(cell, str):
+            return cell
+        if cell is None or (isinstance(cell, float) and math.isnan(cell)):
+            return "n/a"
+        if isinstance(cell, int):
+            return str(cell)
+        return format(cell, self.formats.get(column, "+.2f" if column.endswith("(diff)") else ".2f"))
+
+    def numeric(self, column: int) -> bool:
+        """Whether a column holds numbers (right-aligned)."""
+        return any(isinstance(row[column], int | float) for row in self.rows)
+
+
+def _minus(ours: Cell, theirs: Cell) -> Cell:
+    """``ours - theirs`` where both are numbers (n/a otherwise)."""
+    if isinstance(ours, int | float) and isinstance(theirs, int | float):
+        return float(ours) - float(theirs)
+    return None
+
+
+def _per_task_columns(study: Study, paper: Mapping[str, Any] | None, difference: str) -> tuple[str, ...]:
+    """``method`` and a column per task, with ``(paper)`` and ``(<difference>)`` after each paper task."""
+    columns = ["method"]
+    for name, task in study.tasks.items():
+        columns.append(name)
+        if paper is not None and task.paper_name is not None:
+            columns += [f"{name} (paper)", f"{name} ({difference})"]
+    return tuple(columns)
+
+
+def _paper_entry(table: Mapping[str, Any], mapped: str | None, task: Task) -> Any:
+    """The paper's entry for its method ``mapped`` on ``task`` in a table by method, then task; or ``""``."""
+    return "" if mapped is None else table[mapped][task.paper_name]
+
+
+def solved_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
+    """Table 1: per method and task, ``k/N``: ``k`` of the ``N`` runs reached the solved threshold.
+
+    Beside the paper, the difference is the share of runs solved minus the
+    paper's (10 runs each), in percentage points.
+    """
+    rows = []
+    for method in study.methods:
+        row: list[Cell] = [method]
+        for name, task in study.tasks.items():
+            runs = study.runs_of(method, name)
+            solved = sum(study.solved(run) for run in runs)
+            row.append(f"{solved}/{len(runs)}" if runs else "")
+            if paper is None or task.paper_name is None:
+                continue
+            theirs = _paper_entry(paper["solved"], study.paper_methods[method], task)
+            if theirs == "" or not runs:
+                row += [f"{theirs}/{paper['runs']}" if theirs != "" else "", ""]
+            else:
+                row += [f"{theirs}/{paper['runs']}", 100 * (solved / len(runs) - theirs / paper["runs"])]
+        rows.append(tuple(row))
+    columns = _per_task_columns(study, paper, "diff, pp")
+    return Table(
+        "solved",
+        "Table 1: runs solved (best fitness at least the task's solved threshold)",
+        columns,
+        tuple(rows),
+        {column: "+.0f" for column in columns if column.endswith("(diff, pp)")},
+        "A run is solved when its best fitness (the last row's `max_fitness`) reaches the task's "
+        "solved threshold. Beside the paper, the difference is in the share of runs solved, in "
+        "percentage points.",
+    )
+
+
+def best_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
+    """Table 2: per method and task, the best fitness of all its runs."""
+    rows = []
+    for method in study.methods:
+        row: list[Cell] = [method]
+        for name, task in study.tasks.items():
+            runs = study.runs_of(method, name)
+            best: Cell = max(run.best_fitness for run in runs) if runs else ""
+            row.append(best)
+            if paper is not None and task.paper_name is not None:
+                theirs = _paper_entry(paper["best"], study.paper_methods[method], task)
+                row += [theirs, _minus(best, theirs) if theirs != "" else ""]
+        rows.append(tuple(row))
+    return Table(
+        "best",
+        "Table 2: best fitness over all runs",
+        _per_task_columns(study, paper, "diff"),
+        tuple(rows),
+        note="The best of the runs' best fitness (the last row's `max_fitness`).",
+    )
+
+
+def key_figures(runs: Sequence[Run]) -> list[float]:
+    """Table 3's figures, means over ``runs`` at their end: top score, s/gen, QD score, mean score, coverage.
+
+    The top score is the final ``max_fitness``, s/gen the final ``seconds`` over the
+    final ``generation``, coverage in per cent. NaN where a run has no value (PPO's
+    empty QD columns).
+    """
+
+    def per_generation(run: Run) -> float:
+        generation = run.final("generation")
+        return run.final("seconds") / generation if generation > 0 else math.nan
+
+    return [
+        float(np.mean(values))
+        for values in (
+            [run.best_fitness for run in runs],
+            [per_generation(run) for run in runs],
+            [run.final("qd_score") for run in runs],
+            [run.final("mean_fitness") for run in runs],
+            [100 * run.final("coverage") for run in runs],
+        )
+    ]
+
+
+def key_figures_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
+    """Table 3: per task and method, the runs' `key_figures`; beside the paper, its method's too."""
+    columns = ["task", "method", "runs"]
+    if paper is not None:
+        columns.append("paper method")
+    for figure in KEY_FIGURES:
+        columns += [figure] if paper is None else [figure, f"{figure} (paper)", f"{figure} (diff)"]
+    rows = []
+    for name, task in study.tasks.items():
+        for method in study.methods_of(name):
+            runs = study.runs_of(method, name)
+            ours = key_figures(runs)
+            row: list[Cell] = [name, method, len(runs)]
+            if paper is None:
+                rows.append((*row, *ours))
+                continue
+            mapped = study.paper_methods[method] if task.paper_name is not None else None
+            row.append(mapped or "")
+            theirs = None if mapped is None else paper["key_figures"][task.paper_name][mapped]
+            for i, value in enumerate(ours):
+                row += [value, "", ""] if theirs is None else [value, theirs[i], _minus(value, theirs[i])]
+            rows.append(tuple(row))
+    return Table(
+        "key_figures",
+        "Table 3: key figures at the end of the runs, means over runs",
+        tuple(columns),
+        tuple(rows),
+        note="Means over runs of the last row: top score `max_fitness`, s/gen `seconds` / `generation`, "
+        "QD score `qd_score`, mean score `mean_fitness`, coverage 100 x `coverage`; n/a where the runs "
+        "have no value (PPO has no archive).",
+    )
+
+
+def _stars(p: float) -> str:
+    """``***``, ``**``, ``*`` below the `SIGNIFICANCE_LEVELS`, ``""`` above them."""
+    return "*" * sum(p < level for level in SIGNIFICANCE_LEVELS)
+
+
+def mann_whitney(study: Study) -> dict[str, list[tuple[str, str, float, float]]]:
+    """Per task, every pair of its methods: ``(a, b, U, p)`` of the two-sided Mann-Whitney U test.
+
+    The samples are the runs' best fitness; ``U`` is the statistic of ``a``'s
+    sample (scipy's ``mannwhitneyu``).
+    """
+    tests: dict[str, list[tuple[str, str, float, float]]] = {}
+    for name in study.tasks:
+        methods = study.methods_of(name)
+        best = {method: [run.best_fitness for run in study.runs_of(method, name)] for method in methods}
+        tests[name] = []
+        for i, first in enumerate(methods):
+            for second in methods[i + 1 :]:
+                result = mannwhitneyu(best[first], best[second], alternative="two-sided")
+                tests[name].append((first, second, float(result.statistic), float(result.pvalue)))
+    return tests
+
+
+def mann_whitney_table(study: Study) -> Table:
+    """The pairwise tests of `mann_whitney` with the sample sizes and significance stars."""
+    rows = tuple(
+        (
+            name,
+            first,
+            second,
+            len(study.runs_of(first, name)),
+            len(study.runs_of(second, name)),
+            u,
+            p,
+            _stars(p),
+        )
+        for name, pairs in mann_whitney(study).items()
+        for first, second, u, p in pairs
+    )
+    return Table(
+        "mann_whitney",
+        "Mann-Whitney U tests of the runs' best fitness (two-sided)",
+        ("task", "method a", "method b", "runs a", "runs b", "U", "p", "significance"),
+        rows,
+        {"U": ".1f", "p": ".3g"},
+        "Two-sided tests of the runs' best fitness between every two methods of a task; U is method "
+        "a's statistic; * p < 0.05, ** p < 0.01, *** p < 0.001.",
+    )
+
+
+def tasks_table(study: Study) -> Table:
+    """The tasks read: the paper's name, solved threshold, QD-score offset, methods and runs."""
+    rows = tuple(
+        (
+            name,
+            task.paper_name or "",
+            task.solved_threshold,
+            task.fitness_offset,
+            len(study.methods_of(name)),
+            sum(run.task == name for run in study.runs),
+        )
+        for name, task in study.tasks.items()
+    )
+    return Table(
+        "tasks",
+        "Tasks",
+        ("task", "paper task", "solved threshold", "QD-score offset", "methods", "runs"),
+        rows,
+        {"solved threshold": "g", "QD-score offset": "g"},
+        "Each task as its env reports it (built once from the first run's env section); the QD score "
+        "counts each elite's fitness minus the offset.",
+    )
+
+
+def runs_table(study: Study) -> Table:
+    """Every run read: labels, seed, algorithm, last row, best fitness, whether solved, directory."""
+    rows = tuple(
+        (
+            run.method,
+            run.task,
+            run.seed,
+            run.algorithm,
+            run.final("generation"),
+            run.best_fitness,
+            "yes" if study.solved(run) else "no",
+            study.first_solved(run),
+            100 * run.final("coverage"),
+            str(run.path),
+        )
+        for run in study.runs
+    )
+    return Table(
+        "runs",
+        "Runs read",
+        (
+            "method",
+            "task",
+            "seed",
+            "algorithm",
+            "generation",
+            "best fitness",
+            "solved",
+            "first solved",
+            "coverage (%)",
+            "directory",
+        ),
+        rows,
+        {"generation": "g", "first solved": "g", "coverage (%)": ".1f"},
+        "Every run read, its method label and the last row of its `metrics.csv`; first solved is the "
+        "first logged generation whose best fitness reached the threshold (n/a: never).",
+    )
+
+
+def _median(values: Sequence[float]) -> float:
+    """The median of the values that are not NaN; NaN if there are none."""
+    present = [value for value in values if not math.isnan(value)]
+    return float(np.median(present)) if present else math.nan
+
+
+def versus_table(study: Study, baseline: Study, pairs: Sequence[tuple[str, str]]) -> Table:
+    """Each ``(method, baseline method)`` pair on every task both ran, side by side.
+
+    Per side: runs solved, the median of the runs' best fitness, mean final
+    coverage and the median first solved generation of the solved runs; then the
+    two-sided Mann-Whitney U test of the two sides' best fitness (U is the
+    method's statistic).
+    """
+    rows = []
+    for name in study.tasks:
+        for method, other in pairs:
+            ours, theirs = study.runs_of(method, name), baseline.runs_of(other, name)
+            if not ours or not theirs:
+                continue
+            sides = []
+            for runs, of in ((ours, study), (theirs, baseline)):
+                sides.append(
+                    (
+                        f"{sum(of.solved(run) for run in runs)}/{len(runs)}",
+                        _median([run.best_fitness for run in runs]),
+                        float(np.mean([100 * run.final("coverage") for run in runs])),
+                        _median([of.first_solved(run) for run in runs]),
+                    )
+                )
+            test = mannwhitneyu(
+                [run.best_fitness for run in ours],
+                [run.best_fitness for run in theirs],
+                alternative="two-sided",
+            )
+            interleaved = [cell for both in zip(*sides, strict=True) for cell in both]
+            p = float(test.pvalue)
+            rows.append((name, method, other, *interleaved, float(test.statistic), p, _stars(p)))
+    figures = ("solved", "median best", "coverage (%)", "first solved")
+    return Table(
+        "versus",
+        "Beside the baseline study, method by method",
+        (
+            "task",
+            "method",
+            "baseline method",
+            *(f"{f}{side}" for f in figures for side in ("", " (baseline)")),
+        )
+        + ("U", "p", "significance"),
+        tuple(rows),
+        {"U": ".1f", "p": ".3g", "first solved": "g", "first solved (baseline)": "g"},
+        "Each method beside a method of the baseline study on the same task: runs solved, median best "
+        "fitness, mean coverage at the end, median first solved generation of the solved runs (n/a: none "
+        "solved), and the two-sided Mann-Whitney U test of the two samples of best fitness (U is the "
+        "method's); * p < 0.05, ** p < 0.01, *** p < 0.001.",
+    )
