@@ -1,14 +1,16 @@
-"""Loggers: csv required with an output dir, install hints, TensorBoard and W&B against fake packages."""
+"""Loggers: csv needed with an output dir, install hints, TensorBoard and W&B (offline) read from files."""
 
 import csv
 import json
+import struct
 import sys
-import types
 from pathlib import Path
 
 import numpy as np
 import pytest
 from pydantic import ValidationError
+from tensorboardX.proto.event_pb2 import Event, SessionLog
+from wandb.proto import wandb_internal_pb2 as wandb_pb
 
 from qdframe import Experiment
 from qdframe.app.cli import main
@@ -34,64 +36,71 @@ TINY = {
 CSV, TENSORBOARD, WANDB = {"name": "csv"}, {"name": "tensorboard"}, {"name": "wandb"}
 
 
-class FakeSummaryWriter:
-    """tensorboardX's ``SummaryWriter`` as far as the logger uses it, recording what it is told."""
+def tensorboard_events(logdir: Path) -> list[list[Event]]:
+    """The events of each tensorboardX file in ``logdir``, oldest file first, read from its records.
 
-    def __init__(self, logdir, purge_step=None):
-        self.logdir, self.purge_step = logdir, purge_step
-        self.scalars, self.flushes, self.closed = [], 0, False
+    A record is the data's length (8 bytes), a checksum (4), the data (an ``Event``) and a checksum (4).
+    """
+    files = []
+    for path in sorted(logdir.glob("events.out.tfevents.*"), key=lambda path: path.stat().st_mtime_ns):
+        data, position, events = path.read_bytes(), 0, []
+        while position < len(data):
+            (length,) = struct.unpack("<Q", data[position : position + 8])
+            events.append(Event.FromString(data[position + 12 : position + 12 + length]))
+            position += 16 + length
+        files.append(events)
+    return files
 
-    def add_scalar(self, tag, value, global_step):
-        self.scalars.append((tag, value, global_step))
 
-    def flush(self):
-        self.flushes += 1
-
-    def close(self):
-        self.closed = True
+def scalars(events: list[Event]) -> list[tuple[str, float, int]]:
+    return [(value.tag, value.simple_value, event.step) for event in events for value in event.summary.value]
 
 
-class FakeRun:
-    """A W&B run as far as the logger uses it."""
+def purge_steps(events: list[Event]) -> list[int]:
+    """The steps from which TensorBoard hides older events (tensorboardX's ``purge_step``)."""
+    return [event.step for event in events if event.session_log.status == SessionLog.START]
 
-    def __init__(self, init):
-        self.init, self.logged, self.finished = init, [], False
 
-    def log(self, values, step):
-        self.logged.append((step, values))
+def wandb_records(run_directory: Path) -> list[wandb_pb.Record]:
+    """The records of an offline W&B run, read from its ``.wandb`` file.
 
-    def finish(self):
-        self.finished = True
+    The file is a 7-byte header, then 32 KiB blocks of chunks, each behind a 7-byte
+    header (checksum, length, kind: 1 whole, 2 first, 3 middle, 4 last part of a record).
+    """
+    [path] = run_directory.glob("*.wandb")
+    data, position, records, pending = path.read_bytes(), 7, [], b""
+    while position + 7 <= len(data):
+        room = 32768 - position % 32768
+        _, length, kind = struct.unpack("<IHB", data[position : position + 7])
+        if room < 7 or (kind, length) == (0, 0):  # the rest of the block is padding
+            position += room
+            continue
+        pending += data[position + 7 : position + 7 + length]
+        position += 7 + length
+        if kind in (1, 4):
+            records.append(wandb_pb.Record.FromString(pending))
+            pending = b""
+    return records
+
+
+def wandb_history(records: list[wandb_pb.Record]) -> list[tuple[int, dict[str, float]]]:
+    """Each logged row as (step, values), W&B's own columns (``_step``, ``_runtime``, ...) left out."""
+    rows = []
+    for record in records:
+        if record.WhichOneof("record_type") == "history":
+            items = record.history.item
+            values = {item.key or "/".join(item.nested_key): json.loads(item.value_json) for item in items}
+            rows.append((values["_step"], {k: v for k, v in values.items() if not k.startswith("_")}))
+    return rows
 
 
 @pytest.fixture
-def writers(monkeypatch):
-    """A fake ``tensorboardX``; the writers made with it, in order."""
-    made = []
-    module = types.ModuleType("tensorboardX")
-
-    def summary_writer(**options):
-        made.append(FakeSummaryWriter(**options))
-        return made[-1]
-
-    module.SummaryWriter = summary_writer
-    monkeypatch.setitem(sys.modules, "tensorboardX", module)
-    return made
-
-
-@pytest.fixture
-def runs(monkeypatch):
-    """A fake ``wandb``; the runs made with it, in order."""
-    made = []
-    module = types.ModuleType("wandb")
-
-    def init(**options):
-        made.append(FakeRun(options))
-        return made[-1]
-
-    module.init = init
-    monkeypatch.setitem(sys.modules, "wandb", module)
-    return made
+def offline_wandb(monkeypatch, tmp_path):
+    """W&B in offline mode: runs are written to their ``dir`` and nothing leaves the machine."""
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    for setting in ("WANDB_CONFIG_DIR", "WANDB_CACHE_DIR", "WANDB_DATA_DIR"):
+        monkeypatch.setenv(setting, str(tmp_path / "wandb-home"))
 
 
 def rows_of(generations, **columns):
@@ -99,7 +108,7 @@ def rows_of(generations, **columns):
 
 
 @pytest.mark.parametrize("name", sorted(components("loggers")))
-def test_loggers_implement_the_protocol(name, writers, runs, tmp_path):
+def test_loggers_implement_the_protocol(name, tmp_path):
     logger = components("loggers")[name]().build(Experiment(), tmp_path)
     assert isinstance(logger, Logger)
 
@@ -147,48 +156,48 @@ def test_scalar_rows_step_at_the_whole_generation_and_leave_missing_values_out()
     ]
 
 
-def test_tensorboard_logs_each_column_at_its_generation_and_purges_after_the_checkpoint(writers, tmp_path):
+def test_tensorboard_logs_each_column_at_its_generation_and_purges_after_the_checkpoint(tmp_path):
     logger = TensorBoardLoggerConfig().build(Experiment(), tmp_path)
     columns = ("generation", "max_fitness", "coverage")
     logger.start(columns, {})
-    logger.log(rows_of([1, 2], max_fitness=[-5.0, -4.0], coverage=[0.1, 0.2]))
+    logger.log(rows_of([1, 2], max_fitness=[-5.0, -4.0], coverage=[0.125, 0.25]))
     logger.close()
-    [fresh] = writers
-    assert (fresh.logdir, fresh.purge_step) == (str(tmp_path / "tensorboard"), 0)
-    assert fresh.scalars == [
-        ("max_fitness", -5.0, 1),
-        ("coverage", 0.1, 1),
-        ("max_fitness", -4.0, 2),
-        ("coverage", 0.2, 2),
-    ]
-    assert fresh.flushes == 1 and fresh.closed
     resumed = TensorBoardLoggerConfig().build(Experiment(), tmp_path)
-    resumed.start(columns, rows_of([1, 2, 3, 4], max_fitness=[-5.0] * 4, coverage=[0.1] * 4))
-    assert writers[1].purge_step == 5 and writers[1].scalars == []
+    resumed.start(columns, rows_of([1, 2, 3, 4], max_fitness=[-5.0] * 4, coverage=[0.125] * 4))
+    resumed.close()
+    fresh, again = tensorboard_events(tmp_path / "tensorboard")
+    assert purge_steps(fresh) == [0] and purge_steps(again) == [5]
+    assert scalars(fresh) == [
+        ("max_fitness", -5.0, 1),
+        ("coverage", 0.125, 1),
+        ("max_fitness", -4.0, 2),
+        ("coverage", 0.25, 2),
+    ]
+    assert scalars(again) == []
 
 
-def test_wandb_resumes_its_output_dirs_run_logs_at_generations_and_finishes(runs, tmp_path, monkeypatch):
-    experiment = Experiment.model_validate({"output_dir": str(tmp_path / "run"), "loggers": [CSV, WANDB]})
-    config = WandbLoggerConfig(project="maze", run_name="first")
-    logger = config.build(experiment, tmp_path / "run")
+def test_wandb_resumes_its_output_dirs_run_logs_at_generations_and_finishes(
+    offline_wandb, tmp_path, monkeypatch
+):
+    out = tmp_path / "run"
+    experiment = Experiment.model_validate({"output_dir": str(out), "loggers": [CSV, WANDB]})
+    logger = WandbLoggerConfig(project="maze", run_name="first").build(experiment, out)
     logger.start(("generation", "max_fitness"), {})
+    assert dict(logger.run.config) == json.loads(experiment.model_dump_json())
     logger.log(rows_of([1, 2], max_fitness=[-5.0, -4.0]))
     logger.close()
-    [run] = runs
-    assert run.init == {
-        "project": "maze",
-        "name": "first",
-        "id": run_id(tmp_path / "run"),
-        "config": json.loads(experiment.model_dump_json()),
-        "dir": str(tmp_path / "run"),
-        "resume": "allow",
-        "reinit": "create_new",
-    }
-    assert run.logged == [(1, {"max_fitness": -5.0}), (2, {"max_fitness": -4.0})] and run.finished
+    [directory] = (out / "wandb").glob(f"offline-run-*-{run_id(out)}")
+    records = wandb_records(directory)
+    [run] = [record.run for record in records if record.WhichOneof("record_type") == "run"]
+    assert (run.run_id, run.project, run.display_name) == (run_id(out), "maze", "first")
+    assert wandb_history(records) == [(1, {"max_fitness": -5.0}), (2, {"max_fitness": -4.0})]
+    assert records[-1].WhichOneof("record_type") == "exit"  # finished
     monkeypatch.chdir(tmp_path)
-    WandbLoggerConfig().build(experiment, Path("run")).start(("generation",), {})
-    assert runs[1].init["id"] == run.init["id"] and runs[1].init["name"] == "run"
-    assert run_id(tmp_path / "other") != run.init["id"]
+    again = WandbLoggerConfig().build(experiment, Path("run"))
+    again.start(("generation",), {})
+    assert (again.run.id, again.run.name) == (run_id(out), "run")
+    again.close()
+    assert run_id(tmp_path / "other") != run_id(out)
 
 
 def test_another_logger_list_is_the_same_run_for_an_output_dir_and_a_study(tmp_path):
@@ -207,20 +216,19 @@ def test_another_logger_list_is_the_same_run_for_an_output_dir_and_a_study(tmp_p
 
 
 @pytest.mark.slow
-def test_a_run_logs_every_generation_to_csv_and_tensorboard_and_a_resume_purges_after_it(writers, tmp_path):
+def test_a_run_logs_every_generation_to_csv_and_tensorboard_and_a_resume_purges_after_it(tmp_path):
     out = tmp_path / "run"
     experiment = Experiment.model_validate(TINY | {"output_dir": str(out), "loggers": [CSV, TENSORBOARD]})
     result = experiment.run(progress=False)
-    [writer] = writers
-    assert writer.purge_step == 0 and writer.closed
+    experiment.run(progress=False, resume=True)
+    fresh, resumed = tensorboard_events(out / "tensorboard")
+    assert purge_steps(fresh) == [0] and purge_steps(resumed) == [5] and scalars(resumed) == []
     with (out / "metrics.csv").open() as file:
         written = list(csv.DictReader(file))
     assert [int(row["generation"]) for row in written] == [1, 2, 3, 4]
-    logged = {(tag, step): value for tag, value, step in writer.scalars}
+    logged = {(tag, step): value for tag, value, step in scalars(fresh)}
     assert {step for _, step in logged} == {1, 2, 3, 4}
     for row in written:
         for column in ("max_fitness", "coverage", "qd_score"):
             assert logged[column, int(row["generation"])] == pytest.approx(float(row[column]))
     np.testing.assert_allclose([logged["max_fitness", g] for g in range(1, 5)], result.metrics["max_fitness"])
-    experiment.run(progress=False, resume=True)
-    assert writers[1].purge_step == 5 and writers[1].scalars == []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -20,6 +21,8 @@ class TensorBoardLogger:
     The writer is flushed after every chunk. It starts with ``purge_step`` at the
     first generation not in the history, so TensorBoard hides the events that
     an interrupted run (or an overwritten one, for a fresh start) left from there on.
+    Each start writes a file of its own: tensorboardX names a file by the second it
+    opens, and would truncate the file of a start in the same second.
     """
 
     def __init__(self, summary_writer: Callable[..., Any], logdir: Path):
@@ -28,7 +31,9 @@ class TensorBoardLogger:
     def start(self, columns: tuple[str, ...], history: MetricRows) -> None:
         """Open a writer purging the steps after ``history``'s last generation (all, if there is none)."""
         last = int(history["generation"][-1]) if history else -1
-        self.writer = self.summary_writer(logdir=str(self.logdir), purge_step=last + 1)
+        self.writer = self.summary_writer(
+            logdir=str(self.logdir), purge_step=last + 1, filename_suffix=f".{time.time_ns()}"
+        )
 
     def log(self, rows: MetricRows) -> None:
         """Add every value of ``rows`` at its generation, and flush."""
