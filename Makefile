@@ -9,7 +9,7 @@ PRESET ?= pointmaze-occupancy
 ARGS ?=
 LINTED := qdframe tests benchmarks plugins scripts
 
-.PHONY: run test test-all docs bench check-lock lock clean
+.PHONY: run test test-fast test-all docs bench check-lock lock clean
 
 $(BIN)/qdframe: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,10 @@ test: $(BIN)/qdframe
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest --durations=15 $(ARGS)
+
+# The unit tests: no end-to-end runs (slow) and no Brax physics (brax).
+test-fast: $(BIN)/qdframe
+	$(BIN)/python -m pytest -m "not slow and not brax and not heavy" --durations=15 $(ARGS)
 
 test-all: $(BIN)/qdframe
 	$(BIN)/python -m pytest -m "" $(ARGS)

@@ -7,12 +7,17 @@ import tempfile
 os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2"
 # `qdframe run` keeps compiled programs; in tests, not in the user's cache.
 os.environ["QDFRAME_COMPILE_CACHE"] = tempfile.mkdtemp(prefix="qdframe-compiled-")
+# The tests' programs are small and run briefly, so compiling them is most of their time: XLA
+# skips most optimisation passes, here and in the `qdframe` processes tests start (the variable
+# is inherited). Runs are compared only with runs compiled the same way.
+os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
 
 import jax  # noqa: E402
 import pytest
 
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_numpy_dtype_promotion", "strict")
+assert jax.config.read("jax_disable_most_optimizations"), "JAX started before conftest set its flags"
 # Late in full runs XLA segfaulted, each time at a different test that passes alone: three
 # times writing an executable to the persistent compile cache, once compiling with the cache
 # off. Every compiled program stays mapped in the process, so each test module's programs

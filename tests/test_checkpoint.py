@@ -2,6 +2,7 @@
 
 import csv
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -83,14 +84,17 @@ def test_a_checkpoint_of_an_older_state_layout_is_skipped_with_a_clear_warning(t
 
 
 @pytest.mark.slow
-def test_a_truncated_newest_checkpoint_is_skipped_and_the_run_resumes_from_the_one_before(tmp_path):
+@pytest.mark.parametrize("tiny", [TINY, TINY_AURORA], ids=["last-position", "aurora"])
+def test_a_run_stopped_after_a_broken_checkpoint_resumes_to_the_very_same_result(tmp_path, tiny):
+    """As a kill leaves a run: newer rows than its newest readable checkpoint, no results."""
     whole, broken = tmp_path / "whole", tmp_path / "broken"
-    Experiment.model_validate(TINY | {"output_dir": str(whole)}).run(progress=False)
-    experiment = Experiment.model_validate(TINY | {"output_dir": str(broken)})
+    experiment = Experiment.model_validate(tiny | {"output_dir": str(broken)})
     experiment.run(progress=False)
+    shutil.copytree(broken, whole)
     kept = checkpoints(broken)
     assert [path.name for path in kept] == [f"generation-00000000{g}.npz" for g in (4, 6, 8)]
     kept[-1].write_bytes(kept[-1].read_bytes()[:200])
+    (broken / "archive.npz").unlink()
     with pytest.warns(UserWarning, match="skipping unreadable checkpoint.*generation-000000008"):
         result = experiment.run(progress=False, resume=True)
     assert result.metrics["generation"].tolist() == list(range(1, 9))
@@ -100,11 +104,10 @@ def test_a_truncated_newest_checkpoint_is_skipped_and_the_run_resumes_from_the_o
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("tiny", [TINY, TINY_AURORA], ids=["last-position", "aurora"])
-def test_a_run_killed_mid_way_resumes_to_the_very_same_result(tmp_path, tiny):
-    """The later runs load the first run's compiled programs, which must change nothing."""
+def test_a_run_killed_mid_way_resumes_to_the_very_same_result(tmp_path):
+    """A real SIGKILL; the later runs load the first run's compiled programs, which must change nothing."""
     config = tmp_path / "config.yaml"
-    config.write_text(yaml.safe_dump(tiny | {"generations": 400, "checkpoint_every": 4, "log_every": 2}))
+    config.write_text(yaml.safe_dump(TINY | {"generations": 400, "checkpoint_every": 4, "log_every": 2}))
     cache = tmp_path / "compiled"
 
     def command(out, *extra):
