@@ -7,9 +7,10 @@ import tempfile
 os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2"
 # `qdframe run` keeps compiled programs; in tests, not in the user's cache.
 os.environ["QDFRAME_COMPILE_CACHE"] = tempfile.mkdtemp(prefix="qdframe-compiled-")
-# The tests' programs are small and run briefly, so compiling them is most of their time: XLA
+# Most tests' programs are small and run briefly, so compiling is most of their time: XLA
 # skips most optimisation passes, here and in the `qdframe` processes tests start (the variable
-# is inherited). Runs are compared only with runs compiled the same way.
+# is inherited). Long-computing tests pay for it (the 200-generation AURORA test ran about twice
+# as long). Runs are compared only with runs compiled the same way.
 os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
 
 import jax  # noqa: E402
