@@ -1,5 +1,6 @@
 """Strict numerics for every test, as equinox's own suite does; two CPU devices for seed sharding."""
 
+import importlib
 import os
 import tempfile
 
@@ -16,6 +17,16 @@ os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
 import jax  # noqa: E402
 import pytest
 
+# While a module under the jaxtyping import hook executes, the hook renames the bytecode cache,
+# so each third-party module it imports first is compiled from source (about 10 s per test
+# process where Python writes no bytecode: PYTHONDONTWRITEBYTECODE). Imported here first, they
+# load their ordinary caches.
+for name in (
+    *("brax.envs", "brax.io.html", "equinox", "matplotlib.pyplot", "optax", "scipy.stats"),
+    *("tqdm.auto", "yaml", "pydantic.main", "pydantic.fields", "pydantic.functional_validators"),
+):
+    importlib.import_module(name)
+
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 assert jax.config.read("jax_disable_most_optimizations"), "JAX started before conftest set its flags"
@@ -31,6 +42,18 @@ jax.config.update("jax_enable_compilation_cache", False)
 def free_compiled_programs():
     """Drop every compiled program once a test module is done with them."""
     yield
+    jax.clear_caches()
+
+
+@pytest.fixture
+def optimised_programs():
+    """Full XLA optimisation for a test whose time goes to running its programs, not compiling them.
+
+    Its programs are dropped afterwards, so no later test runs one compiled this way.
+    """
+    jax.config.update("jax_disable_most_optimizations", False)
+    yield
+    jax.config.update("jax_disable_most_optimizations", True)
     jax.clear_caches()
 
 

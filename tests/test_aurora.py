@@ -25,6 +25,7 @@ def r_squared(features, targets, train, test):
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("optimised_programs")
 def test_the_encoder_learns_point_maze_positions_in_200_generations(capsys):
     """The loss on the elites falls, and a linear probe reads their final (x, y) from the 5-d code."""
     experiment = Experiment.model_validate(load_raw("pointmaze-aurora") | {"generations": 200})

@@ -62,6 +62,7 @@ OCCUPANCY = {
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("optimised_programs")
 def test_a_seed_reproduces_alone_bit_for_bit_what_it_did_in_a_group_of_four():
     """Issue 14: vmapped, a group's shapes rounded a seed's floats otherwise, and MAP-Elites amplified it.
 
@@ -80,16 +81,11 @@ def test_a_seed_reproduces_alone_bit_for_bit_what_it_did_in_a_group_of_four():
 
 @pytest.mark.slow
 def test_the_cli_summarises_several_methods_over_seeds(tmp_path, capsys):
-    arguments = [
-        "run",
-        "pointmaze-custom",
-        "pointmaze-random",
-        "--seeds",
-        "0-1",
-        "--out",
-        str(tmp_path),
-        "--quiet",
-    ]
+    """Two configs, each a preset at small sizes (its archive's among them), over two seeds each."""
+    for method, archive in (("custom", "{centroids: 32, samples: 1000}"), ("random", "{cells: [32]}")):
+        (tmp_path / f"pointmaze-{method}.yaml").write_text(f"base: pointmaze-{method}\narchive: {archive}\n")
+    configs = [str(tmp_path / f"pointmaze-{method}.yaml") for method in ("custom", "random")]
+    arguments = ["run", *configs, "--seeds", "0-1", "--out", str(tmp_path / "runs"), "--quiet"]
     for setting in (
         "generations=3",
         "log_every=3",
@@ -101,13 +97,13 @@ def test_the_cli_summarises_several_methods_over_seeds(tmp_path, capsys):
     assert main(arguments) == 0
     out = capsys.readouterr().out
     assert "pointmaze-custom" in out and "pointmaze-random" in out
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary = json.loads((tmp_path / "runs" / "summary.json").read_text())
     assert set(summary) == {"pointmaze-custom", "pointmaze-random"}
     for method in summary.values():
         assert method["over_seeds"]["seeds"] == 2
         assert [row["seed"] for row in method["per_seed"]] == [0, 1]
-    assert (tmp_path / "best_fitness.png").read_bytes()[:4] == b"\x89PNG"
-    assert (tmp_path / "pointmaze-random" / "seed1" / "archive.npz").exists()
+    assert (tmp_path / "runs" / "best_fitness.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "runs" / "pointmaze-random" / "seed1" / "archive.npz").exists()
 
 
 def test_seed_batches_are_split_evenly_over_the_devices():
