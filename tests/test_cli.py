@@ -10,7 +10,9 @@ from qdframe import Experiment
 from qdframe.app.cli import main, run_names
 from qdframe.app.sources import ConfigError, apply_override, load_raw, parse_seeds, preset_names
 from qdframe.engine.archive_io import ArchiveFileError, load_archive, save_archive
+from qdframe.engine.map_elites import run_compiled
 
+METHODS = ("occupancy", "custom", "snapshots", "random", "aurora")
 SMALL = {
     "pointmaze-occupancy": ["descriptor.bins=16", "descriptor.samples=500", "archive.centroids=32"],
     "pointmaze-custom": ["archive.centroids=32", "archive.samples=1000"],
@@ -31,19 +33,27 @@ SMALL_TD3 = [
     "emitter.td3.critic_hidden=[8]",
 ]
 SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for name, small in SMALL.items()}
-# The authors' twins (base preset plus option changes) run end to end where the study runs them: the
-# five GA ones and PGA-ME with occupancy and custom; the other three validate below.
-SMALL |= {
-    name.replace("pointmaze-", "pointmaze-authors-"): small
-    for name, small in SMALL.items()
-    if name.removeprefix("pointmaze-pga-") not in ("snapshots", "aurora", "random")
-}
+# The authors' twins are their paper preset with other option values, and PGA-ME's presets with
+# custom, snapshot and random descriptors put together parts that run end to end here: they build
+# and their whole run lowers (`test_the_remaining_presets_build_and_their_run_lowers`).
+SMALL |= {name.replace("pointmaze-", "pointmaze-authors-"): small for name, small in SMALL.items()}
+END_TO_END = [f"pointmaze-{method}" for method in (*METHODS, "pga-occupancy", "pga-aurora")]
+LOWERED = sorted(set(SMALL) - set(END_TO_END))
+TINY_RUN = ["generations=4", "log_every=2", "batch_size=8", "env.episode_length=30"]
+"""Settings every preset runs with here, before its own small sizes."""
+
+
+def small_experiment(preset: str) -> Experiment:
+    """``preset`` at the sizes it runs with here."""
+    raw = load_raw(preset)
+    for setting in [*TINY_RUN, *SMALL[preset]]:
+        apply_override(raw, setting)
+    return Experiment.model_validate(raw)
 
 
 def test_presets_cover_every_task_and_descriptor_and_validate():
     qd_presets = [name for name in preset_names() if name.startswith("pointmaze-") and "-ppo" not in name]
-    twins = [f"pointmaze-authors-pga-{method}" for method in ("snapshots", "aurora", "random")]
-    assert qd_presets == sorted([*SMALL, *twins])  # tests/test_ppo.py runs the PPO presets
+    assert qd_presets == sorted(SMALL)  # tests/test_ppo.py runs the PPO presets
     for task in ("walker2d", "ant-trap", "ant-maze"):
         for method in ("occupancy", "custom", "snapshots", "random", "aurora", "smoke"):
             assert f"{task}-{method}" in preset_names()
@@ -179,17 +189,10 @@ def test_invalid_override_exits_with_the_fields_path(capsys, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", sorted(SMALL))
+@pytest.mark.parametrize("preset", END_TO_END)
 def test_each_preset_runs_end_to_end_and_writes_its_results(preset, tmp_path, capsys):
-    settings = [
-        "generations=4",
-        "log_every=2",
-        "batch_size=8",
-        "env.episode_length=30",
-        *SMALL[preset],
-    ]
     arguments = ["run", preset, "--out", str(tmp_path), "--quiet"]
-    for setting in settings:
+    for setting in [*TINY_RUN, *SMALL[preset]]:
         arguments += ["--set", setting]
     assert main(arguments) == 0
     assert "best fitness" in capsys.readouterr().out
@@ -221,6 +224,16 @@ def test_each_preset_runs_end_to_end_and_writes_its_results(preset, tmp_path, ca
     loaded = load_archive(tmp_path / "archive.npz", built)
     assert int(loaded.filled.sum()) > 0
     assert float(np.max(np.asarray(loaded.fitness))) == pytest.approx(float(rows[-1]["max_fitness"]))
+
+
+@pytest.mark.parametrize("preset", LOWERED)
+def test_the_remaining_presets_build_and_their_run_lowers(preset):
+    """Each builds its start (the initial population scored and described) and traces its run."""
+    experiment = small_experiment(preset)
+    assembly = experiment.build()
+    assert int(assembly.state.archive.filled.sum()) > 0
+    program = run_compiled.lower(assembly.algorithm, assembly.state, experiment.log_every).as_text()
+    assert "stablehlo.while" in program  # the generations' scan
 
 
 def grid_archive(cells: int):
