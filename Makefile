@@ -25,7 +25,8 @@ test: $(BIN)/qdframe
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest --durations=15 $(ARGS)
 
-# The unit tests: no end-to-end runs (slow) and no Brax physics (brax).
+# The unit tests, each component compiled at small sizes: no end-to-end runs, subprocesses or
+# trainings to convergence (slow), no Brax physics (brax).
 test-fast: $(BIN)/qdframe
 	$(BIN)/python -m pytest -m "not slow and not brax and not heavy" --durations=15 $(ARGS)
 

@@ -60,6 +60,7 @@ def test_the_encoder_learns_point_maze_positions_in_200_generations(capsys):
     assert fit.mean() >= 0.7, fit
 
 
+@pytest.mark.slow
 def test_seeds_side_by_side_run_the_training_as_a_branch():
     """In the vmapped program the training is a conditional, not computed for every seed every generation."""
     raw = load_raw("pointmaze-aurora")

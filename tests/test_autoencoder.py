@@ -134,6 +134,7 @@ def test_an_update_trains_only_when_due_on_the_stored_elites_only():
     assert not np.allclose(jax.tree.leaves(trained.network)[0], jax.tree.leaves(state.network)[0])
 
 
+@pytest.mark.slow
 def test_restart_and_keep_optimiser_choose_where_a_training_starts():
     rollout = counting_rollout([30, 30, 30, 30])
     archive_features = build().features(rollout)

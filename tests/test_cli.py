@@ -3,12 +3,15 @@
 import csv
 import json
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from qdframe import Experiment
 from qdframe.app.cli import main, run_names
 from qdframe.app.sources import ConfigError, apply_override, load_raw, parse_seeds, preset_names
+from qdframe.core.registry import lookup
 from qdframe.engine.archive_io import ArchiveFileError, load_archive, save_archive
 from qdframe.engine.map_elites import run_compiled
 
@@ -226,6 +229,7 @@ def test_each_preset_runs_end_to_end_and_writes_its_results(preset, tmp_path, ca
     assert float(np.max(np.asarray(loaded.fitness))) == pytest.approx(float(rows[-1]["max_fitness"]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", LOWERED)
 def test_the_remaining_presets_build_and_their_run_lowers(preset):
     """Each builds its start (the initial population scored and described) and traces its run."""
@@ -237,13 +241,11 @@ def test_the_remaining_presets_build_and_their_run_lowers(preset):
 
 
 def grid_archive(cells: int):
-    """The initial archive of a small random-niching experiment with ``cells`` niches."""
-    config = {
-        "batch_size": 4,
-        "descriptor": {"name": "random"},
-        "archive": {"name": "grid", "cells": [cells]},
-    }
-    return Experiment.model_validate(config).build().state.archive
+    """An empty grid archive of ``cells`` niches over random niching's descriptor."""
+    env = lookup("envs", "point-maze")().build()
+    descriptor = lookup("descriptors", "random")().build(env, key=jax.random.key(0))
+    config = lookup("archives", "grid")(cells=[cells])
+    return config.build(descriptor, {"w": jnp.zeros(2)}, {}, key=jax.random.key(0))
 
 
 def test_archive_files_refuse_another_structure(tmp_path):

@@ -180,6 +180,7 @@ def test_flags_that_cannot_join_processes_exit_with_one_line(flags, message, cap
     assert error.startswith("error: ") and message in error and error.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_distributed_without_a_cluster_exits_with_one_line(tmp_path):
     process = python(tmp_path, "-m", "qdframe", "run", "pointmaze-occupancy", "--distributed")
     [output] = finish([process])

@@ -9,6 +9,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from qdframe import Experiment
 from qdframe.engine.assembly import features_example
@@ -29,6 +30,7 @@ def example(name: str) -> types.ModuleType:
     return module
 
 
+@pytest.mark.slow
 def test_the_stateful_plugin_descriptor_of_the_docs_recentres_and_the_loop_redescribes():
     recentred = example("recentred")
     experiment = Experiment.model_validate(

@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 PLOT_ONE_FIGURE = """
 import matplotlib
 matplotlib.use("svg")
@@ -22,10 +24,12 @@ def _python(code: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
 
 
+@pytest.mark.slow
 def test_plotting_keeps_the_users_backend_and_never_imports_pyplot():
     assert _python(PLOT_ONE_FIGURE).stdout.split() == ["svg", "False"]
 
 
+@pytest.mark.slow
 def test_importing_qdframe_prints_nothing():
     """Brax's import of mujoco's MJX prints two lines about NVIDIA's Warp; qdframe drops them."""
     assert _python("import qdframe; import brax.envs").stdout == ""

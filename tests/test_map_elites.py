@@ -52,6 +52,7 @@ def test_generations_scan_with_metrics_for_each(assembly):
     assert np.all(np.diff(np.asarray(metrics["qd_score"])) >= 0)
 
 
+@pytest.mark.slow
 def test_chunks_continue_where_the_last_one_stopped(assembly):
     one_go, _ = run_compiled(assembly.algorithm, copy(assembly.state), 4)
     first, _ = run_compiled(assembly.algorithm, copy(assembly.state), 2)
@@ -113,6 +114,7 @@ class NewNiches(eqx.Module):
         return state + jnp.sum(evaluation.status == NEW_NICHE)
 
 
+@pytest.mark.slow
 def test_an_emitter_defined_outside_qdframe_reads_the_status_of_its_offspring(assembly):
     emitter = NewNiches(IsoLine(batch_size=16, **defaults(IsoLineConfig, "iso_sigma", "line_sigma")))
     assert isinstance(emitter, Emitter)
@@ -173,6 +175,7 @@ class Recentred(eqx.Module):
         return {"centre": jnp.where(changed, mean, state["centre"]), "generation": generation}, changed
 
 
+@pytest.mark.slow
 def test_a_learned_descriptor_describes_the_initial_population_trained_and_redescribes_only_when_changed(
     assembly,
 ):

@@ -18,6 +18,7 @@ def test_the_line_gives_the_peak_per_device_and_the_free_memory():
     assert "temporaries 2.00 GiB" in line and line.endswith("free in host RAM")
 
 
+@pytest.mark.slow
 def test_a_run_prints_its_chunks_memory(tmp_path, capsys):
     overrides = [argument for value in [*SMALL, "archive.samples=1000"] for argument in ("--set", value)]
     assert main(["run", "pointmaze-custom", *overrides, "--out", str(tmp_path)]) == 0

@@ -188,6 +188,7 @@ def test_run_without_plugin_fails_validation(tmp_path: Path) -> None:
     assert not (out / "metrics.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_plugin_that_fails_to_load_is_skipped_with_a_warning_naming_it(tmp_path: Path) -> None:
     """Its import error must not take ``import qdframe`` or the other components with it."""
     (tmp_path / "broken_plugin.py").write_text(

@@ -61,6 +61,7 @@ def final_archive(config: dict, devices: int) -> dict[str, np.ndarray]:
     return archive_arrays(archive)
 
 
+@pytest.mark.slow
 def test_iso_line_archives_are_bit_identical_on_one_and_two_devices():
     one, two = final_archive(ISO_LINE, 1), final_archive(ISO_LINE, 2)
     for name in one:
@@ -109,6 +110,7 @@ print(json.dumps({n: same(runs[1], run) for n, run in runs.items()} | {"grid": l
     assert json.loads(done.stdout.splitlines()[-1]) == {"1": True, "2": True, "8": True, "grid": [True] * 4}
 
 
+@pytest.mark.slow
 def test_seeds_side_by_side_each_over_both_devices_compute_each_seeds_own_run():
     """A seed axis and a population axis on one grid (1 x 2 here): each device takes its part by its index."""
     grid = seeds_side_by_side(ISO_LINE, [0, 1], devices=2)

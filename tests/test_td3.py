@@ -84,6 +84,7 @@ def test_soft_update_moves_targets_by_tau():
     np.testing.assert_allclose(moved["w"], 0.25)
 
 
+@pytest.mark.slow
 def test_the_critic_learns_the_discounted_value_of_a_constant_reward(archive):
     # r = 1 at every step, never terminal, discount 0.5: Q(s, a) = 1 / (1 - 0.5) = 2 for any policy.
     emitter = tiny_td3(discount=0.5)
@@ -95,6 +96,7 @@ def test_the_critic_learns_the_discounted_value_of_a_constant_reward(archive):
         np.testing.assert_allclose(values, 2.0, atol=0.2)
 
 
+@pytest.mark.slow
 def test_policy_gradient_offspring_climb_the_critic(archive):
     # Terminal steps with r = -|a - 0.5|^2: the critic learns Q(s, a) = r, and
     # the offspring's actions move towards (0.5, 0.5).
@@ -339,6 +341,7 @@ def test_masked_truncated_steps_carry_no_loss_and_bootstrapped_ones_do():
     assert float(qdax_emitter(truncation="bootstrap").critic_loss(state.critic, state, batch, noise)) > 0.0
 
 
+@pytest.mark.slow
 def test_the_greedy_actor_draws_its_own_batch_unless_shared(archive):
     # Same keys: the critic steps see the same batches (up to the first actor step,
     # after which the target actors differ), and only the actor's data differs.
@@ -397,6 +400,7 @@ def test_critic_initialisation_is_lecun_uniform_or_equinox():
     assert all(np.any(bias) for bias in biases(equinox))
 
 
+@pytest.mark.slow
 def test_policy_gradient_minibatches_come_from_the_ask_key():
     """QDax 0.5.0 draws ``emit_pg``'s minibatches from the emitter state's key and never advances it,
     so the next critic training starts from the very same key (a key reuse qdframe does not copy):

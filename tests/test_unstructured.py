@@ -295,6 +295,7 @@ def stream(archive, steps, seed):
     return jax.lax.scan(step, archive, jax.random.split(jax.random.key(seed), steps))
 
 
+@pytest.mark.slow
 def test_size_control_brings_the_archive_within_ten_percent_of_its_target():
     # Vmapped over seeds, as experiments run them. A tenfold gain settles in 300 calls.
     fast = unstructured_archive(
