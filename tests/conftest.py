@@ -5,15 +5,7 @@ import os
 import tempfile
 
 # Set before JAX starts (and without importing qdframe before the jaxtyping hook does).
-# XLA's older CPU emitters compile about twice as fast as its fusion emitters (the compile of a
-# small PGA-ME run's chunk: 7.9 s -> 3.7 s) and run about a tenth slower.
-os.environ["XLA_FLAGS"] = " ".join(
-    (
-        os.environ.get("XLA_FLAGS", ""),
-        "--xla_force_host_platform_device_count=2",
-        "--xla_cpu_use_fusion_emitters=false",
-    )
-)
+os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2"
 # `qdframe run` keeps compiled programs; in tests, not in the user's cache.
 os.environ["QDFRAME_COMPILE_CACHE"] = tempfile.mkdtemp(prefix="qdframe-compiled-")
 # Most tests' programs are small and run briefly, so compiling is most of their time: XLA
