@@ -1,4 +1,4 @@
-"""The command line: presets, overrides, listing, outputs, and an end-to-end run per preset."""
+"""The command line: presets, overrides, listing, outputs; seven presets run end to end, the rest lower."""
 
 import csv
 import json
