@@ -39,6 +39,7 @@ from qdframe.core.types import Descriptors, Keys, Rollout, policy_keys, populati
 from qdframe.descriptors._cube import Squash
 from qdframe.descriptors._fixed import AbstractFixedDescriptor
 from qdframe.descriptors.occupancy import Occupancy
+from qdframe.engine.assembly import draw_population
 from qdframe.engine.map_elites import MAPElites, run_compiled
 
 
@@ -84,7 +85,7 @@ def measure(experiment: Experiment, rule: str, generations: int) -> dict:
     algorithm = eqx.tree_at(lambda a: a.descriptor, assembly.algorithm, descriptor)
     keys = experiment.keys()
     make_policy = experiment.policy.build(assembly.env)
-    population = eqx.filter_vmap(make_policy)(jax.random.split(keys["population"], experiment.batch_size))
+    population, _ = draw_population(make_policy, keys["population"], experiment.batch_size)
     _, rollout = eqx.filter_jit(algorithm.scorer)(
         population, keys=policy_keys(keys["run"], population_size(population))
     )

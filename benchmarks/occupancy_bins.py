@@ -23,7 +23,9 @@ import numpy as np
 
 from qdframe import Experiment
 from qdframe.app.sources import load_raw
+from qdframe.core.types import policy_keys
 from qdframe.descriptors.occupancy import OccupancyConfig, Squash
+from qdframe.engine.assembly import draw_population
 
 PRESETS = {"point-maze": "pointmaze-occupancy", "walker2d": "walker2d-occupancy"}
 
@@ -37,10 +39,11 @@ def pooled_counts(task: str, batch: int, bins: int, episode_length: int | None, 
     env = experiment.env.build()
     names = ("start", "bins", "population", "run")
     keys = dict(zip(names, jax.random.split(jax.random.key(seed), len(names)), strict=True))
-    population = eqx.filter_vmap(experiment.policy.build(env))(jax.random.split(keys["population"], batch))
+    population, _ = draw_population(experiment.policy.build(env), keys["population"], batch)
     scorer = experiment.scorer.build(env, key=keys["start"])
+    rollout_keys = policy_keys(keys["run"], batch)
     start = time.perf_counter()
-    _, rollout = jax.block_until_ready(eqx.filter_jit(scorer)(population, key=keys["run"]))
+    _, rollout = jax.block_until_ready(eqx.filter_jit(scorer)(population, keys=rollout_keys))
     seconds = time.perf_counter() - start
     counts = {}
     for squash in get_args(Squash):

@@ -70,6 +70,7 @@ def nearest_centroid(
     return jax.lax.map(nearest, chunks).reshape(-1)[:n_points]
 
 
+@functools.partial(jax.jit, static_argnums=0, static_argnames=("samples", "iterations"))
 def kmeans_centroids(
     n_centroids: int,
     lower: Float[Array, " dim"],
@@ -84,7 +85,8 @@ def kmeans_centroids(
     As in CVT-MAP-Elites: draw ``samples`` uniform points, start from
     ``n_centroids`` of them, and alternate assignment and mean updates for a
     fixed number of ``iterations`` (a cluster that loses all its points keeps
-    its previous centroid).
+    its previous centroid). One compiled program per size: drawn eagerly, the
+    samples alone took a compile of their own.
     """
     if samples < n_centroids:
         raise ValueError(f"k-means needs at least as many samples ({samples}) as centroids ({n_centroids})")
@@ -92,7 +94,6 @@ def kmeans_centroids(
     return _lloyd(points, points[:n_centroids], iterations)
 
 
-@functools.partial(jax.jit, static_argnames="iterations")
 def _lloyd(
     points: Float[Array, "samples dim"], start: Float[Array, "centroids dim"], iterations: int
 ) -> Float[Array, "centroids dim"]:
@@ -107,6 +108,7 @@ def _lloyd(
     return jax.lax.fori_loop(0, iterations, update, start)
 
 
+@functools.partial(jax.jit, static_argnums=(0, 1), static_argnames="alpha")
 def dirichlet_centroids(
     n_centroids: int, dim: int, *, key: Key, alpha: float
 ) -> Float[Array, "centroids dim"]:

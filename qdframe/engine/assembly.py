@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import equinox as eqx
@@ -9,7 +10,7 @@ import jax
 from jaxtyping import PyTree
 
 from ..core.protocols import Archive, Descriptor, Env, Scorer
-from ..core.types import Genotypes, policy_keys, population_size
+from ..core.types import Genotypes, Key, policy_keys, population_size
 from .devices import population_mesh, replicate
 from .map_elites import MAPElites, QDState
 
@@ -36,8 +37,7 @@ def assemble(experiment: Experiment, env: Env | None = None) -> Assembly:
     env = experiment.env.build() if env is None else env
     make_policy = experiment.policy.build(env)
     descriptor = _build("descriptor", lambda: experiment.descriptor.build(env, key=keys["descriptor"]))
-    population = eqx.filter_vmap(make_policy)(jax.random.split(keys["population"], experiment.batch_size))
-    example = make_policy(keys["population"])
+    population, example = draw_population(make_policy, keys["population"], experiment.batch_size)
     scorer = experiment.scorer.build(env, key=keys["start"])
     extras_example = features_example(scorer, descriptor, population)
     archive: Archive = _build(
@@ -54,6 +54,15 @@ def assemble(experiment: Experiment, env: Env | None = None) -> Assembly:
     algorithm, archive, population = replicate((algorithm, archive, population), mesh)
     state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=keys["run"])
     return Assembly(env=env, algorithm=algorithm, state=state)
+
+
+@eqx.filter_jit
+def draw_population(make_policy: Callable[[Key], PyTree], key: Key, size: int) -> tuple[Genotypes, PyTree]:
+    """``size`` policies drawn from ``key``'s split, and one from ``key`` itself (the archive's example).
+
+    One compiled program: drawn eagerly, each layer's weights took compiles of their own.
+    """
+    return eqx.filter_vmap(make_policy)(jax.random.split(key, size)), make_policy(key)
 
 
 def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotypes) -> PyTree:
