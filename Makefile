@@ -7,6 +7,10 @@ BIN := $(VENV)/bin
 LOCK := constraints.txt
 PRESET ?= pointmaze-occupancy
 ARGS ?=
+# pytest-xdist workers: test files are dealt out whole, so a module's fixtures and compiled
+# programs stay in one process.
+WORKERS ?= 2
+PYTEST := $(BIN)/python -m pytest -n $(WORKERS) --dist loadfile
 LINTED := qdframe tests benchmarks plugins scripts
 
 .PHONY: run test test-fast test-all docs bench check-lock lock clean
@@ -23,15 +27,15 @@ run: $(BIN)/qdframe
 test: $(BIN)/qdframe
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/lint-imports
-	$(BIN)/python -m pytest --durations=15 $(ARGS)
+	$(PYTEST) --durations=15 $(ARGS)
 
 # The unit tests, each component compiled at small sizes: no end-to-end runs, subprocesses or
 # trainings to convergence (slow), no Brax physics (brax).
 test-fast: $(BIN)/qdframe
-	$(BIN)/python -m pytest -m "not slow and not brax and not heavy" --durations=15 $(ARGS)
+	$(PYTEST) -m "not slow and not brax and not heavy" --durations=15 $(ARGS)
 
 test-all: $(BIN)/qdframe
-	$(BIN)/python -m pytest -m "" $(ARGS)
+	$(PYTEST) -m "" $(ARGS)
 
 docs: $(BIN)/qdframe
 	$(BIN)/mkdocs build --strict
