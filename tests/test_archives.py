@@ -69,6 +69,12 @@ def add(archive, descriptors, fitness, genotypes=None, extras=None):
     )
 
 
+@eqx.filter_jit
+def niche_of(archive, descriptors):
+    """``archive.niche_of``, compiled once per shape."""
+    return archive.niche_of(descriptors)
+
+
 def nearest(descriptors):
     return np.argmin(((descriptors[:, None] - np.asarray(CENTROIDS)[None]) ** 2).sum(-1), axis=1)
 
@@ -183,7 +189,7 @@ def test_status_and_improvement_say_how_each_candidate_compares_to_its_niche(kin
     after, status, improvement = add(archive, descriptors, fitness, genotypes)
     status, improvement = np.asarray(status), np.asarray(improvement)
     valid = np.isfinite(fitness) & np.isfinite(descriptors).all(axis=1)
-    niche = np.asarray(archive.niche_of(jnp.asarray(np.where(valid[:, None], descriptors, 0.0))))
+    niche = np.asarray(niche_of(archive, jnp.asarray(np.where(valid[:, None], descriptors, 0.0))))
     before = np.asarray(archive.fitness)[niche]
     with np.errstate(invalid="ignore"):  # inf - inf, NaN: not valid candidates, left out below
         expected = np.where(before == -np.inf, fitness, fitness - before)

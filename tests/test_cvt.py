@@ -18,18 +18,20 @@ from helpers import equations, primitive_names
 
 @pytest.mark.parametrize("search", ["exact", "approximate"])
 @settings(max_examples=30, deadline=None)
+# Few shapes, each a compile of its own: fewer points than a chunk, a whole number of chunks and
+# a padded last chunk, one centroid or several.
 @given(
     points=arrays(
         np.float32,
-        st.tuples(st.integers(1, 40), st.just(3)),
+        st.tuples(st.sampled_from([1, 13, 40]), st.just(3)),
         elements=st.floats(-2, 2, width=32, allow_subnormal=False),
     ),
     centroids=arrays(
         np.float32,
-        st.tuples(st.integers(1, 12), st.just(3)),
+        st.tuples(st.sampled_from([1, 12]), st.just(3)),
         elements=st.floats(-2, 2, width=32, allow_subnormal=False),
     ),
-    chunk_size=st.integers(1, 16),
+    chunk_size=st.sampled_from([1, 5, 16]),
 )
 def test_nearest_centroid_matches_brute_force(search, points, centroids, chunk_size):
     """Exact, and approximate on CPU (XLA's fallback of ``approx_min_k`` is an exact minimum)."""

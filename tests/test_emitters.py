@@ -129,7 +129,7 @@ def test_pga_me_stores_every_transition_of_the_batch_and_the_ga_sees_its_own():
     observations = np.random.default_rng(0).uniform(-1, 1, (6, 5, 2)).astype(np.float32)
     mask = prefix_mask([5, 4, 3, 2, 1, 5], 5)
     evaluation = make_evaluation(policies, make_rollout(observations, np.zeros((6, 5, 2)), mask))
-    state = mixture.init(archive, evaluation, key=jax.random.key(2))
+    state = eqx.filter_jit(mixture.init)(archive, evaluation, key=jax.random.key(2))
     assert int(state[0].buffer.size) == mask.sum() == 20
-    state = mixture.tell(state, archive, evaluation, key=jax.random.key(3))
+    state = eqx.filter_jit(mixture.tell)(state, archive, evaluation, key=jax.random.key(3))
     assert int(state[0].buffer.size) == 40

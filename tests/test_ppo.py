@@ -131,6 +131,7 @@ def test_ppo_runs_from_the_command_line_on_the_budget_and_writes_what_a_qd_run_w
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("optimised_programs")  # three generations of full-size PPO: mostly running
 def test_ppo_on_point_maze_from_the_command_line_improves_on_its_first_evaluation(tmp_path):
     assert main(["run", "pointmaze-ppo", "--set", "generations=3", "--out", str(tmp_path), "--quiet"]) == 0
     rows = read_rows(tmp_path / "metrics.csv")

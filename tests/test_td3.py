@@ -363,11 +363,11 @@ def test_init_stores_the_initial_population_and_trains_only_if_asked(archive):
     rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
     evaluation = make_evaluation(archive.genotypes, rollout)
     emitter = tiny_td3(critic_training_steps=3)
-    stored = emitter.init(archive, evaluation, key=jax.random.key(0))
+    stored = eqx.filter_jit(emitter.init)(archive, evaluation, key=jax.random.key(0))
     assert int(stored.buffer.size) == 16 * 32 and int(stored.steps) == 0
     assert_tree_close(critic_leaves(stored.critic), critic_leaves(stored.target_critic), atol=0)
     again = dataclasses.replace(emitter, train_on_init=True)
-    assert int(again.init(archive, evaluation, key=jax.random.key(0)).steps) == 3
+    assert int(eqx.filter_jit(again.init)(archive, evaluation, key=jax.random.key(0)).steps) == 3
 
 
 def test_the_greedy_actor_starts_as_the_first_genotype_or_a_sampled_elite(archive):

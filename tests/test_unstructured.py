@@ -50,6 +50,12 @@ def add(archive, descriptors, fitness, genotypes=None, extras=None):
     return archive, np.asarray(status), np.asarray(improvement)
 
 
+@eqx.filter_jit
+def redescribe(archive):
+    """Every elite re-described where it already is (compiled once)."""
+    return archive.redescribe(archive.descriptors)
+
+
 def rows(archive):
     """The filled slots as a sorted list of (descriptor, fitness, genotype) tuples."""
     filled = np.asarray(archive.filled)
@@ -509,7 +515,7 @@ def test_stored_elites_are_finite_at_least_l_apart_and_exactly_the_kept_and_admi
             for b in range(a):
                 assert squared(points[a], points[b]) >= L**2, (points[a], points[b])
         # So re-describing them where they are keeps every one.
-        assert elite_rows(archive.redescribe(archive.descriptors)).keys() == after.keys()
+        assert elite_rows(redescribe(archive)).keys() == after.keys()
 
 
 @settings(max_examples=60, deadline=None)
