@@ -302,6 +302,7 @@ def stream(archive, steps, seed):
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("optimised_programs")  # 1400 additions of 64 candidates: mostly running
 def test_size_control_brings_the_archive_within_ten_percent_of_its_target():
     # Vmapped over seeds, as experiments run them. A tenfold gain settles in 300 calls.
     fast = unstructured_archive(
