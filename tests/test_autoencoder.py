@@ -109,7 +109,7 @@ def archive_with(descriptor, features, filled):
     archive = cvt_archive(jnp.asarray(CORNERS), {"w": jnp.zeros(1)}, example)
     rows = np.flatnonzero(filled)
     taken = jax.tree.map(lambda leaf: leaf[rows], features)
-    return archive.add(
+    return eqx.filter_jit(archive.add)(
         {"w": jnp.zeros((rows.size, 1))}, jnp.asarray(CORNERS[rows]), jnp.zeros(rows.size), taken
     )[0]
 
@@ -117,8 +117,8 @@ def archive_with(descriptor, features, filled):
 def test_an_update_trains_only_when_due_on_the_stored_elites_only():
     descriptor = build()
     rollout = counting_rollout([30, 30, 30, 30])
-    features = descriptor.features(rollout)
-    state = descriptor.init(features, key=jax.random.key(1))
+    features = eqx.filter_jit(descriptor.features)(rollout)
+    state = eqx.filter_jit(descriptor.init)(features, key=jax.random.key(1))
     archive = archive_with(descriptor, features, [True, False, True, False])
     evaluation = make_evaluation({}, rollout)
     update = eqx.filter_jit(descriptor.update)

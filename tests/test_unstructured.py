@@ -345,7 +345,7 @@ def test_the_config_builds_an_archive_over_an_unbounded_space_and_refuses_a_targ
     assert archive.target_size == math.floor(0.9 * 1024) and archive.control
     assert float(archive.threshold) == pytest.approx(0.2) and not archive.filled.any()
     far_apart = jnp.array([[0.0, 0.0, 50.0], [-40.0, 0.0, 0.0]])
-    archive, status, _ = archive.add(
+    archive, status, _ = eqx.filter_jit(archive.add)(
         {"w": jnp.zeros((2, 3))}, far_apart, jnp.ones(2), {"f": jnp.ones((2, 4))}
     )
     np.testing.assert_array_equal(status, [NEW_NICHE, NEW_NICHE])
