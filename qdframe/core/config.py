@@ -49,7 +49,11 @@ class PolicyConfig(ComponentConfig):
 
     @abc.abstractmethod
     def build(self, env: Env) -> Callable[[Key], Genotypes]:
-        """A policy factory sized for ``env``'s observations and actions."""
+        """A policy factory sized for ``env``'s observations and actions.
+
+        Factories that compare equal (an `equinox.Module` of static sizes, say) share one
+        compiled draw across an experiment's seeds; a closure compiles its own per seed.
+        """
 
 
 class ScorerConfig(ComponentConfig):

@@ -60,7 +60,8 @@ def assemble(experiment: Experiment, env: Env | None = None) -> Assembly:
 def draw_population(make_policy: Callable[[Key], PyTree], key: Key, size: int) -> tuple[Genotypes, PyTree]:
     """``size`` policies drawn from ``key``'s split, and one from ``key`` itself (the archive's example).
 
-    One compiled program: drawn eagerly, each layer's weights took compiles of their own.
+    One compiled program, shared by calls whose factories compare equal (the seeds of an
+    experiment, for `MLPConfig`'s); drawn eagerly, each layer's weights took compiles of their own.
     """
     return eqx.filter_vmap(make_policy)(jax.random.split(key, size)), make_policy(key)
 

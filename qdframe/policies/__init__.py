@@ -1,5 +1,5 @@
 """Policies: the genotypes that emitters vary."""
 
-from .mlp import MLPConfig, MLPPolicy
+from .mlp import MLPConfig, MLPFactory, MLPPolicy
 
-__all__ = ["MLPConfig", "MLPPolicy"]
+__all__ = ["MLPConfig", "MLPFactory", "MLPPolicy"]

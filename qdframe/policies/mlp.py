@@ -61,6 +61,25 @@ class MLPPolicy(eqx.Module):
         return jnp.tanh(self.layers[-1](hidden))
 
 
+class MLPFactory(eqx.Module):
+    """Draws `MLPPolicy`s of one shape from keys.
+
+    Factories of equal sizes compare equal, so the seeds of an experiment draw their
+    populations with one compiled program (`qdframe.engine.assembly.draw_population`).
+    """
+
+    observation_size: int = eqx.field(static=True)
+    action_size: int = eqx.field(static=True)
+    hidden: tuple[int, ...] = eqx.field(static=True)
+    activation: Literal["relu", "tanh"] = eqx.field(static=True)
+    init: Init = eqx.field(static=True)
+
+    def __call__(self, key: Key) -> MLPPolicy:
+        """One policy drawn from ``key``."""
+        sizes = (self.observation_size, self.action_size, self.hidden, self.activation)
+        return MLPPolicy(*sizes, init=self.init, key=key)
+
+
 class MLPConfig(PolicyConfig):
     """An MLP policy; the paper uses 64x64 on Point-Maze and Walker 2D, 256x256 on the ants."""
 
@@ -69,12 +88,6 @@ class MLPConfig(PolicyConfig):
     activation: Literal["relu", "tanh"] = "relu"
     init: Init = Field(default="equinox", description="equinox's default draw, or QDax's (lecun-uniform)")
 
-    def build(self, env: Env) -> Callable[[Key], MLPPolicy]:
+    def build(self, env: Env) -> MLPFactory:
         """A factory of MLPs sized for the task."""
-
-        def make(key: Key) -> MLPPolicy:
-            return MLPPolicy(
-                env.observation_size, env.action_size, self.hidden, self.activation, init=self.init, key=key
-            )
-
-        return make
+        return MLPFactory(env.observation_size, env.action_size, self.hidden, self.activation, self.init)
