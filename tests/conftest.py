@@ -4,8 +4,13 @@ import importlib
 import os
 import tempfile
 
-# Set before JAX starts (and without importing qdframe before the jaxtyping hook does).
-os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2"
+from compiling import OLDER_EMITTERS  # imports nothing
+
+# Set before JAX starts (and without importing qdframe before the jaxtyping hook does): two CPU
+# devices, and the older emitters (`compiling`), here and in the processes tests start.
+os.environ["XLA_FLAGS"] = (
+    f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2 {OLDER_EMITTERS}"
+)
 # `qdframe run` keeps compiled programs; in tests, not in the user's cache.
 os.environ["QDFRAME_COMPILE_CACHE"] = tempfile.mkdtemp(prefix="qdframe-compiled-")
 # Most tests' programs are small and run briefly, so compiling is most of their time: XLA

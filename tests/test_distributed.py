@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from compiling import OLDER_EMITTERS
 
 from qdframe.app.cli import main
 
@@ -50,10 +51,15 @@ def free_port() -> int:
 
 
 def without_cluster() -> dict[str, str]:
-    """This environment without what a cluster scheduler sets, and with one CPU device per process."""
+    """This environment without what a cluster scheduler sets, and with one CPU device per process.
+
+    The processes compile as the tests do (`compiling`), so that their archive is
+    the one the run alone in the test's process finds.
+    """
     cluster = ("SLURM_", "OMPI_", "PMI_", "JAX_COORDINATOR", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")
     kept = {name: value for name, value in os.environ.items() if not name.startswith(cluster)}
-    return kept | {"XLA_FLAGS": "--xla_force_host_platform_device_count=1", "JAX_PLATFORMS": "cpu"}
+    flags = f"--xla_force_host_platform_device_count=1 {OLDER_EMITTERS}"
+    return kept | {"XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu"}
 
 
 def python(directory: Path, *command: str) -> subprocess.Popen:

@@ -33,7 +33,6 @@ from helpers import cvt_archive, describe, make_evaluation
 
 PLUGIN = Path(__file__).resolve().parents[1] / "plugins" / "qdframe-example"
 TIMEOUT = 600
-FAST_COMPILE = ("--xla_backend_optimization_level=0", "--xla_llvm_disable_expensive_passes=true")
 
 RUN = [
     "run",
@@ -80,8 +79,6 @@ def plugin_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _qdframe(args: list[str], *, cwd: Path, pythonpath: Path | None) -> subprocess.CompletedProcess[str]:
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
-    # the run is mostly compilation: cheaper XLA passes halve it on CPU, same results
-    env["XLA_FLAGS"] = " ".join([env.get("XLA_FLAGS", ""), *FAST_COMPILE]).strip()
     if pythonpath is not None:
         env["PYTHONPATH"] = str(pythonpath)
     return subprocess.run(

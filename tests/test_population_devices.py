@@ -17,6 +17,7 @@ import equinox as eqx
 import jax
 import numpy as np
 import pytest
+from compiling import fusion_emitters
 from jax.sharding import NamedSharding, PartitionSpec
 
 from qdframe import Experiment
@@ -88,7 +89,10 @@ def same(one: dict[str, np.ndarray], other: dict[str, np.ndarray]) -> bool:
 
 @pytest.mark.slow
 def test_iso_line_archives_are_bit_identical_on_one_two_and_eight_devices():
-    """Also 4 seeds side by side, each batch over 2 of the 8 devices (a 4 x 2 grid), each as alone."""
+    """Also 4 seeds side by side, each batch over 2 of the 8 devices (a 4 x 2 grid), each as alone.
+
+    The subprocess compiles with XLA's default emitters, under which these claims hold (`compiling`).
+    """
     script = """
 import json
 from test_population_devices import ISO_LINE, final_archive, same, seeds_side_by_side
@@ -97,7 +101,7 @@ alone = [final_archive(ISO_LINE | {"seed": seed}, 1) for seed in range(4)]
 grid = seeds_side_by_side(ISO_LINE, [0, 1, 2, 3], devices=2)
 print(json.dumps({n: same(runs[1], run) for n, run in runs.items()} | {"grid": list(map(same, alone, grid))}))
 """
-    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=8"
+    flags = f"{fusion_emitters(os.environ['XLA_FLAGS'])} --xla_force_host_platform_device_count=8"
     done = subprocess.run(
         [sys.executable, "-c", script],
         capture_output=True,
@@ -111,11 +115,13 @@ print(json.dumps({n: same(runs[1], run) for n, run in runs.items()} | {"grid": l
 
 
 @pytest.mark.slow
-def test_seeds_side_by_side_each_over_both_devices_compute_each_seeds_own_run():
-    """A seed axis and a population axis on one grid (1 x 2 here): each device takes its part by its index."""
+def test_seeds_side_by_side_each_over_both_devices_run_apart_and_gather_each_batch():
+    """A seed axis and a population axis on one grid (1 x 2 here): each device takes its part by its index.
+
+    That each seed's archive is the one it finds alone, bit for bit, is checked on a
+    4 x 2 grid under XLA's default emitters (``..._on_one_two_and_eight_devices``).
+    """
     grid = seeds_side_by_side(ISO_LINE, [0, 1], devices=2)
-    for seed, archive in zip((0, 1), grid, strict=True):
-        assert same(final_archive(ISO_LINE | {"seed": seed}, 1), archive), seed
     assert not same(*grid)
     experiment = Experiment.model_validate(ISO_LINE | {"algorithm": {"name": "map-elites", "devices": 2}})
     assemblies = [experiment.for_seed(seed).build() for seed in (0, 1)]
