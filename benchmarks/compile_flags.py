@@ -1,10 +1,10 @@
 """What XLA's compile settings cost and buy on this CPU: compile and run seconds of one chunk.
 
-The tests compile with most optimisation off (``tests/conftest.py``), because
-most of a test's time is compiling. XLA's older CPU emitters compile faster
-still, but with them a population split over devices no longer keeps each seed's
-archive bit for bit. This measures both settings, each combination in a fresh
-process (XLA reads its flags once), one after the other in one run:
+The tests compile with most optimisation off and XLA's older CPU emitters
+(``tests/conftest.py``, ``tests/compiling.py``), because most of a test's time is
+compiling; under the older emitters seeds side by side over devices no longer keep
+each seed's archive bit for bit. This measures both settings, each combination in a
+fresh process (XLA reads its flags once), one after the other in one run:
 
 - *compile*: a small preset's chunk of 2 generations (batch 8, 30 steps), for
   ``pointmaze-custom``, PGA-ME occupancy and AURORA at the tests' sizes;
@@ -35,8 +35,8 @@ RUN = ("pointmaze-occupancy", [], 20)
 SETTINGS = {
     "full optimisation, fusion emitters (runs)": ("0", ""),
     "full optimisation, older emitters": ("0", "--xla_cpu_use_fusion_emitters=false"),
-    "most optimisation off, fusion emitters (tests)": ("1", ""),
-    "most optimisation off, older emitters": ("1", "--xla_cpu_use_fusion_emitters=false"),
+    "most optimisation off, fusion emitters": ("1", ""),
+    "most optimisation off, older emitters (tests)": ("1", "--xla_cpu_use_fusion_emitters=false"),
 }
 
 CHILD = """
