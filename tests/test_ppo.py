@@ -131,13 +131,21 @@ def test_ppo_runs_from_the_command_line_on_the_budget_and_writes_what_a_qd_run_w
 
 
 @pytest.mark.slow
-@pytest.mark.usefixtures("optimised_programs")  # three generations of full-size PPO: mostly running
 def test_ppo_on_point_maze_from_the_command_line_improves_on_its_first_evaluation(tmp_path):
-    assert main(["run", "pointmaze-ppo", "--set", "generations=3", "--out", str(tmp_path), "--quiet"]) == 0
+    """Three generations' budget of the preset, with a quarter of its envs and a smaller value network.
+
+    At these sizes the run compiles with most optimisation off, as the other tests' do,
+    and still runs briefly.
+    """
+    smaller = ["generations=3", "algorithm.num_envs=64", "algorithm.minibatch_size=64"]
+    arguments = ["run", "pointmaze-ppo", "--out", str(tmp_path), "--quiet"]
+    for setting in [*smaller, "algorithm.value_hidden=[64,64]"]:
+        arguments += ["--set", setting]
+    assert main(arguments) == 0
     rows = read_rows(tmp_path / "metrics.csv")
     fitness = [float(row["fitness"]) for row in rows]
     assert float(rows[-1]["max_fitness"]) > fitness[0], fitness
-    assert int(rows[-1]["transitions"]) == plan_budget(3, 128, 200, 128 * 8 * 20).total
+    assert int(rows[-1]["transitions"]) == plan_budget(3, 128, 200, 64 * 8 * 20).total
 
 
 @pytest.mark.slow
