@@ -23,22 +23,25 @@ def defaults(config: type, *fields: str, **changes) -> dict:
 def make_rollout(
     observations, actions, mask, *, positions=None, repeats=1, rewards=None, dones=None
 ) -> Rollout:
-    """A `Rollout` from NumPy-like arrays (``batch time ...``); rewards and dones default to zeros."""
-    observations = jnp.asarray(observations, dtype=jnp.float32)
-    actions = jnp.asarray(actions, dtype=jnp.float32)
-    mask = jnp.asarray(mask, dtype=bool)
+    """A `Rollout` from NumPy-like arrays (``batch time ...``); rewards and dones default to zeros.
+
+    Built in NumPy and then put on the device: an eager JAX op would compile a program
+    for each new shape.
+    """
+    observations = np.asarray(observations, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
     batch, time = mask.shape
-    extras = {} if positions is None else {"position": jnp.asarray(positions, dtype=jnp.float32)}
-    return Rollout(
-        observations=observations,
-        actions=actions,
-        rewards=jnp.zeros((batch, time)) if rewards is None else jnp.asarray(rewards, dtype=jnp.float32),
-        dones=jnp.zeros((batch, time), dtype=bool) if dones is None else jnp.asarray(dones, dtype=bool),
-        mask=mask,
-        final_observations=observations[:, -1],
-        extras=extras,
-        repeats=repeats,
-    )
+    zeros = np.zeros((batch, time))
+    arrays = {
+        "observations": observations,
+        "actions": np.asarray(actions, dtype=np.float32),
+        "rewards": np.asarray(zeros if rewards is None else rewards, np.float32),
+        "dones": np.asarray(zeros if dones is None else dones, bool),
+        "mask": mask,
+        "final_observations": observations[:, -1],
+        "extras": {} if positions is None else {"position": np.asarray(positions, dtype=np.float32)},
+    }
+    return Rollout(**jax.tree.map(jnp.asarray, arrays), repeats=repeats)
 
 
 def prefix_mask(lengths, time) -> np.ndarray:
@@ -52,15 +55,11 @@ def make_evaluation(genotypes, rollout, *, fitness=None, descriptors=None, statu
     The improvement is the fitness (every niche empty), as for a first insertion.
     """
     policies = rollout.policies
-    fitness = jnp.zeros(policies) if fitness is None else jnp.asarray(fitness, dtype=jnp.float32)
-    return Evaluation(
-        genotypes=genotypes,
-        fitness=fitness,
-        descriptors=jnp.zeros((policies, 1)) if descriptors is None else jnp.asarray(descriptors),
-        rollout=rollout,
-        status=jnp.zeros(policies, jnp.int32) if status is None else jnp.asarray(status, dtype=jnp.int32),
-        improvement=fitness,
-    )
+    fitness = np.zeros(policies, np.float32) if fitness is None else np.asarray(fitness, np.float32)
+    descriptors = np.zeros((policies, 1), np.float32) if descriptors is None else np.asarray(descriptors)
+    status = np.zeros(policies, np.int32) if status is None else np.asarray(status, np.int32)
+    arrays = {"fitness": fitness, "descriptors": descriptors, "status": status, "improvement": fitness}
+    return Evaluation(genotypes=genotypes, rollout=rollout, **jax.tree.map(jnp.asarray, arrays))
 
 
 def describe(descriptor, rollout: Rollout, state=None):
