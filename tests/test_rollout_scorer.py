@@ -103,15 +103,17 @@ def test_positions_are_recorded_after_each_step():
     np.testing.assert_array_equal(rollout.extras["position"], rollout.next_observations())
 
 
-def test_states_are_those_of_the_policys_first_rollout_alone():
+def test_the_states_kept_are_those_of_the_rollouts_scored():
     env = PointMaze(episode_length=40)
-    one = population(1, key=jax.random.key(4))
+    pair = population(2, key=jax.random.key(4))
     for scorer in (
         RolloutScorer(env=env, start_key=jax.random.key(0), **scoring()),
         RolloutScorer(env=env, start_key=jax.random.key(0), **scoring(random_starts=True, repeats=3)),
     ):
-        keys = jax.random.split(jax.random.key(6), 1)
-        _, rollout = scorer(one, keys=keys)
-        states, valid = scorer.states(jax.tree.map(lambda leaf: leaf[0], one), key=keys[0])
-        np.testing.assert_array_equal(states.info["position"], rollout.extras["position"][0])
-        np.testing.assert_array_equal(valid, rollout.mask[0])
+        keys = jax.random.split(jax.random.key(6), 2)
+        fitness, rollout = scorer(pair, keys=keys)
+        kept_fitness, kept, states = eqx.filter_jit(scorer.scored_states)(pair, keys=keys)
+        np.testing.assert_array_equal(kept_fitness, fitness)
+        np.testing.assert_array_equal(kept.observations, rollout.observations)
+        np.testing.assert_array_equal(states.info["position"], rollout.extras["position"])
+        np.testing.assert_array_equal(states.obs[:, :-1], rollout.observations[:, 1:])

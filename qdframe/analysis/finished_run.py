@@ -44,13 +44,17 @@ class ReplayedElite:
     """An elite rolled out again: its cell, the fitness its archive holds, the replay's fitness and `Rollout`.
 
     The two fitnesses agree for a fixed-start scorer (the default); with
-    ``random_starts`` the replay draws other starts than the run did.
+    ``random_starts`` the replay draws other starts than the run did. ``states``
+    holds the env's state after each valid step of the first replayed episode
+    (NumPy arrays stacked over the steps, a Brax task's ``pipeline_state`` among
+    them, for a viewer), or ``None`` for a scorer other than the rollout scorer.
     """
 
     index: int
     stored_fitness: float
     fitness: float
     rollout: Rollout
+    states: State | None
 
 
 @dataclass(frozen=True)
@@ -92,18 +96,21 @@ class FinishedRun:
         return choice
 
     def replay(self, choice: EliteChoice = "best") -> ReplayedElite:
-        """Roll the elite of ``choice`` out again with the run's scorer (`qdframe.engine.outputs.replay`)."""
+        """Roll the elite of ``choice`` out again with the run's scorer (`qdframe.engine.outputs.replay`).
+
+        A rollout scorer's replay keeps the env's states too, in the same compiled program.
+        """
         index = self.elite(choice)
         archive = self._archive()
-        fitness, rollout = outputs.replay(self.scorer, _rows(archive.genotypes, index, index + 1))
-        return ReplayedElite(index, float(archive.fitness[index]), float(fitness[0]), rollout)
-
-    def states(self, choice: EliteChoice = "best") -> State:
-        """The env's state after each valid step of the replayed episode of ``choice`` (for a viewer)."""
-        index = self.elite(choice)
+        genotypes = _rows(archive.genotypes, index, index + 1)
+        stored = float(archive.fitness[index])
         if not isinstance(self.scorer, RolloutScorer):
-            raise FinishedRunError(f"the {self.experiment.scorer.name} scorer does not replay env states")
-        return outputs.replay_states(self.scorer, _rows(self._archive().genotypes, index))
+            fitness, rollout = outputs.replay(self.scorer, genotypes)
+            return ReplayedElite(index, stored, float(fitness[0]), rollout, None)
+        fitness, rollout, states = outputs.replay_with_states(self.scorer, genotypes)
+        valid = np.asarray(rollout.mask[0])
+        first = jax.tree.map(lambda leaf: np.asarray(leaf[0])[valid], states)
+        return ReplayedElite(index, stored, float(fitness[0]), rollout, first)
 
     def _archive(self) -> Archive:
         if self.archive is None:
@@ -191,6 +198,8 @@ def write_elite(run: FinishedRun, elite: ReplayedElite, out: Path) -> list[Path]
         written.append(picture)
     if isinstance(run.env, AbstractBraxTask):
         viewer = out / f"elite-{elite.index}.html"
-        viewer.write_text(run.env.viewer(run.states(elite.index).pipeline_state))
+        if elite.states is None:
+            raise FinishedRunError(f"the {run.experiment.scorer.name} scorer does not replay env states")
+        viewer.write_text(run.env.viewer(elite.states.pipeline_state))
         written.append(viewer)
     return written

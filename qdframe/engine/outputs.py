@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from brax.envs.base import State
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Float
 
 from ..core.spaces import Box
 from ..core.types import Fitness, Genotypes, Key, Rollout, policy_keys, population_size
@@ -40,7 +40,7 @@ RUN_FILES = (
 
 
 REPLAY_SEED = 0
-"""The seed of the key every replay of elites scores with (`replay`, `replay_states`)."""
+"""The seed of the key every replay of elites scores with (`replay`, `replay_with_states`)."""
 
 
 class OutputDirectoryError(ValueError):
@@ -151,14 +151,9 @@ def replay(scorer: Scorer, genotypes: Genotypes) -> tuple[Fitness, Rollout]:
     return _replay(scorer, genotypes, jax.random.key(REPLAY_SEED))
 
 
-def replay_states(scorer: RolloutScorer, genotype: Genotypes) -> State:
-    """The env's state after each valid step of the episode `replay` rolls out first for ``genotype`` alone.
-
-    ``genotype`` is one policy (no batch axis); the states are NumPy arrays
-    stacked over the valid steps, for a viewer of the episode.
-    """
-    states, valid = _replay_states(scorer, genotype, jax.random.key(REPLAY_SEED))
-    return jax.tree.map(lambda leaf: np.asarray(leaf)[np.asarray(valid)], states)
+def replay_with_states(scorer: RolloutScorer, genotypes: Genotypes) -> tuple[Fitness, Rollout, State]:
+    """`replay`, also keeping the env's state after every step (`RolloutScorer.scored_states`)."""
+    return _replay_with_states(scorer, genotypes, jax.random.key(REPLAY_SEED))
 
 
 def episode_path(rollout: Rollout) -> Float[np.ndarray, "steps 2"]:
@@ -172,7 +167,7 @@ def _replay(scorer: Scorer, genotypes: Genotypes, key: Key) -> tuple[Fitness, Ro
 
 
 @eqx.filter_jit
-def _replay_states(
-    scorer: RolloutScorer, genotype: Genotypes, key: Key
-) -> tuple[State, Bool[Array, " time"]]:
-    return scorer.states(genotype, key=jax.random.split(key, 1)[0])  # the key `_replay` gives a lone policy
+def _replay_with_states(
+    scorer: RolloutScorer, genotypes: Genotypes, key: Key
+) -> tuple[Fitness, Rollout, State]:
+    return scorer.scored_states(genotypes, keys=policy_keys(key, population_size(genotypes)))

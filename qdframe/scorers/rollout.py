@@ -9,7 +9,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State
-from jaxtyping import Array, Bool, PyTree
+from jaxtyping import PyTree
 from pydantic import PositiveInt
 
 from ..core.config import ScorerConfig
@@ -40,12 +40,27 @@ class RolloutScorer(eqx.Module):
 
     def __call__(self, genotypes: Genotypes, *, keys: Keys) -> tuple[Fitness, Rollout]:
         """Fitness per policy (mean over repeats) and the full `Rollout`; random starts from ``keys``."""
+        fitness, rollout, _ = self._score(genotypes, keys, keep_states=False)
+        return fitness, rollout
+
+    def scored_states(self, genotypes: Genotypes, *, keys: Keys) -> tuple[Fitness, Rollout, State]:
+        """`__call__`'s fitness and `Rollout`, and the env's state after every step of every rollout.
+
+        The states (a Brax task's ``pipeline_state`` included) are stacked as the
+        rollout's records, ``policies * repeats`` by ``time``: what a viewer of an
+        episode draws, from the very rollout that was scored.
+        """
+        return self._score(genotypes, keys, keep_states=True)
+
+    def _score(self, genotypes: Genotypes, keys: Keys, *, keep_states: bool) -> tuple:
         policies = jax.tree.map(lambda leaf: jnp.repeat(leaf, self.repeats, axis=0), genotypes)
         n = population_size(policies)
         starts = self._starts(keys)
         # ``chunk`` rollouts at a time: their weights, read at every step, stay in cache.
-        obs, actions, rewards, dones, mask, info, final = jax.lax.map(
-            lambda inputs: self._episode(*inputs), (policies, starts), batch_size=min(self.chunk, n)
+        obs, actions, rewards, dones, mask, info, final, states = jax.lax.map(
+            lambda inputs: self._episode(*inputs, keep_states=keep_states),
+            (policies, starts),
+            batch_size=min(self.chunk, n),
         )
         rollout = Rollout(
             observations=obs,
@@ -57,21 +72,7 @@ class RolloutScorer(eqx.Module):
             extras=info,
             repeats=self.repeats,
         )
-        return rollout.per_policy(self.env.fitness(rollout)), rollout
-
-    def states(self, genotype: Callable, *, key: Key) -> tuple[State, Bool[Array, " time"]]:
-        """The env's state after each step of one policy's episode, and which steps are valid.
-
-        The episode is the first that ``__call__`` rolls out for this policy
-        with ``key`` as its key; its states (a Brax task's ``pipeline_state``
-        included, stacked over time) are what a viewer of the episode draws.
-        """
-
-        def record(state: State, action: jax.Array, after: State, done: jax.Array, alive: jax.Array) -> tuple:
-            return after, alive
-
-        start = jax.tree.map(lambda leaf: leaf[0], self._starts(key[None]))
-        return self._steps(genotype, start, record)[1]
+        return rollout.per_policy(self.env.fitness(rollout)), rollout, states
 
     def _starts(self, keys: Keys) -> State:
         """The starts of each policy's ``repeats`` rollouts: the fixed one, or each drawn from its key."""
@@ -83,16 +84,17 @@ class RolloutScorer(eqx.Module):
         single = self.env.reset(self.start_key)
         return jax.tree.map(lambda leaf: jnp.broadcast_to(leaf, (n, *jnp.shape(leaf))), single)
 
-    def _episode(self, policy: Callable, start: State) -> tuple:
-        """One policy's episode from ``start``: per-step records and the final observation."""
+    def _episode(self, policy: Callable, start: State, *, keep_states: bool) -> tuple:
+        """One policy's episode from ``start``: per-step records, the final observation, and the
+        state after each step (``None`` unless ``keep_states``)."""
         extras = self.env.rollout_extras
 
         def record(state: State, action: jax.Array, after: State, done: jax.Array, alive: jax.Array) -> tuple:
             info = {name: after.info[name] for name in extras}
-            return (state.obs, action, after.reward, done, alive, info)
+            return (state.obs, action, after.reward, done, alive, info, after if keep_states else None)
 
         final, records = self._steps(policy, start, record)
-        return (*records, final.obs)
+        return (*records[:-1], final.obs, records[-1])
 
     def _steps(self, policy: Callable, start: State, record: Callable) -> tuple[State, PyTree]:
         """The episode's final state and ``record(state, action, after, done, alive)`` of every step.
