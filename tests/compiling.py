@@ -1,9 +1,9 @@
 """How the tests' processes compile: XLA's older CPU emitters, which compile small programs in half the time.
 
-With them a program vmapped over seeds, or one process's share of a batch, may
-round differently from the same computation alone, so a claim that holds bit for
-bit under XLA's default emitters (what `qdframe run` uses) is checked in a process
-started with `fusion_emitters`.
+With them seeds vmapped side by side, each over two devices, round apart from
+the same seeds run alone, so a claim that holds bit for bit under XLA's default
+emitters (what `qdframe run` uses) is checked in a process started with
+`fusion_emitters`.
 """
 
 OLDER_EMITTERS = "--xla_cpu_use_fusion_emitters=false"

@@ -43,7 +43,11 @@ fitness_values = st.one_of(
     st.just(float("inf")),
     st.just(float("-inf")),
 )
-descriptor_values = st.floats(-0.5, 1.5, width=32, allow_subnormal=False)
+descriptor_values = st.integers(-32, 96).map(lambda k: k / 64)
+"""Descriptors in [-0.5, 1.5] on a grid of 1/64: every distance to `CENTROIDS` is exact in float32,
+so the archive's search and `nearest` agree, ties included (the first centroid wins). Off the
+grid, two centroids within float32's rounding of a descriptor are both its nearest; which one
+the search takes is `test_cvt`'s business, not these invariants'."""
 
 
 def batches(size, *, unique=False):
