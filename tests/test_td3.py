@@ -380,8 +380,7 @@ def test_the_greedy_actor_starts_as_the_first_genotype_or_a_sampled_elite(archiv
     assert_tree_close(first, jax.tree.map(lambda leaf: leaf[0], outsiders), atol=0)
     sampled = eqx.filter_jit(tiny_td3(greedy_start="sampled-elite").init)(
         archive, evaluation, key=jax.random.key(0)
-    )
-    sampled = sampled.actor
+    ).actor
     weight = np.asarray(sampled.layers[0].weight)
     assert any(np.array_equal(weight, elite) for elite in np.asarray(archive.genotypes.layers[0].weight))
 
