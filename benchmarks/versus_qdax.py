@@ -1,0 +1,292 @@
+"""qdframe beside QDax 0.5.0 on Point-Maze: seconds per generation, side by side, and their ratio.
+
+Three configurations, each at one preset's sizes (batch 128, 200 steps, policy
+64x64, a CVT archive of 1001 centroids):
+- ``ga-occupancy``: iso-line MAP-Elites, occupancy over 501 state-action bins
+  (``pointmaze-occupancy``);
+- ``ga-custom``: the same with the final position (``pointmaze-custom``);
+- ``pga-occupancy``: PGA-MAP-Elites, table 4, critic 64x64 (``pointmaze-pga-occupancy``).
+
+Each side runs in its own process (the two stacks need different JAX versions):
+qdframe from this venv, QDax 0.5.0 with brax.v1's Point-Maze from the reference
+venv (``--qdax-venv``), built from ``qdax-0.5.0-requirements.txt`` beside this
+script when missing. QDax has no occupancy descriptor: its side bins the
+transitions itself, as the authors' notebook does (``approx_min_k`` over
+``|c|^2 - 2 c.y``, the Euclidean rule where the notebook's formula is wrong),
+with the very bins and centroids the qdframe side drew. Every process compiles
+a loop of ``--chunk`` generations (QDax: ``jax.lax.scan`` of ``scan_update``
+under ``jax.jit``; qdframe: `run_compiled`), runs one chunk untimed, and then
+the processes take turns, one chunk each per round for ``--rounds`` rounds, so
+that all of them see the same drift in the machine's load. It prints the
+median seconds per generation of each and the ratios, and appends one JSON line
+per configuration, with the commit, to ``versus_qdax.jsonl`` beside this script.
+
+    python benchmarks/versus_qdax.py
+    python benchmarks/versus_qdax.py --configs ga-occupancy ga-custom --rounds 9
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RECORD = HERE / "versus_qdax.jsonl"
+REQUIREMENTS = HERE / "qdax-0.5.0-requirements.txt"
+PRESETS = {
+    "ga-occupancy": "pointmaze-occupancy",
+    "ga-custom": "pointmaze-custom",
+    "pga-occupancy": "pointmaze-pga-occupancy",
+}
+CHUNKS = {"ga-occupancy": 50, "ga-custom": 50, "pga-occupancy": 4}
+"""Generations per timed call: a GA generation takes tens of milliseconds, a PGA one seconds."""
+
+
+def qdframe_side(config: str, chunk: int, tessellations: Path) -> tuple[Callable[[], None], str]:
+    """The compiled qdframe loop of ``config``; writes its bins and centroids to ``tessellations``."""
+    import jax
+    import numpy as np
+
+    from qdframe import Experiment
+    from qdframe.app.sources import load_raw
+    from qdframe.engine.map_elites import run_compiled
+
+    assembly = Experiment.model_validate(load_raw(PRESETS[config]) | {"output_dir": None}).build()
+    algorithm, held = assembly.algorithm, {"state": assembly.state}
+    arrays = {"centroids": np.asarray(held["state"].archive.centroids)}
+    if hasattr(algorithm.descriptor, "bins"):
+        low, high = algorithm.descriptor.bounds
+        arrays |= {
+            "bins": np.asarray(algorithm.descriptor.bins),
+            "low": np.asarray(low),
+            "high": np.asarray(high),
+        }
+    np.savez(tessellations, **arrays)
+
+    def call() -> None:
+        held["state"], metrics = run_compiled(algorithm, held["state"], chunk)
+        jax.block_until_ready(metrics)
+
+    return call, jax.__version__
+
+
+def qdax_side(config: str, chunk: int, tessellations: Path) -> tuple[Callable[[], None], str]:
+    """The compiled QDax 0.5.0 loop of ``config``, with the qdframe side's bins and centroids."""
+    import functools
+
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+    from qdax.core.emitters.mutation_operators import isoline_variation
+    from qdax.core.emitters.pga_me_emitter import PGAMEConfig, PGAMEEmitter
+    from qdax.core.emitters.standard_emitters import MixingEmitter
+    from qdax.core.map_elites import MAPElites
+    from qdax.core.neuroevolution.networks.networks import MLP
+    from qdax.tasks.brax import v1 as environments
+    from qdax.tasks.brax.descriptor_extractors import get_final_xy_position
+    from qdax.tasks.brax.v1.env_creators import (
+        make_policy_network_play_step_fn_brax,
+        scoring_function_brax_envs,
+    )
+    from qdax.utils.metrics import default_qd_metrics
+
+    batch, episode_length = 128, 200
+    arrays = np.load(tessellations)
+    env = environments.create("pointmaze", episode_length=episode_length)
+    policy = MLP(layer_sizes=(64, 64, env.action_size), final_activation=jnp.tanh)
+    start = env.reset(jax.random.PRNGKey(1))
+
+    def occupancy(data, mask):
+        bins, low, high = (jnp.asarray(arrays[name]) for name in ("bins", "low", "high"))
+        pairs = jnp.concatenate([data.obs, data.actions], axis=-1)
+        points = (2.0 * (pairs - low) / (high - low) - 1.0).reshape(-1, bins.shape[1])
+        distances = jnp.sum(bins**2, axis=1) - 2.0 * points @ bins.T
+        index = jax.lax.approx_min_k(distances, k=1, recall_target=0.95)[1][:, 0].reshape(mask.shape)
+        counts = jax.vmap(lambda i, w: jnp.zeros(bins.shape[0]).at[i].add(w))(index, 1.0 - mask)
+        return counts / jnp.sum(counts, axis=1, keepdims=True)
+
+    scoring = functools.partial(
+        scoring_function_brax_envs,
+        episode_length=episode_length,
+        play_reset_fn=lambda _: start,
+        play_step_fn=make_policy_network_play_step_fn_brax(env, policy),
+        descriptor_extractor=get_final_xy_position if config == "ga-custom" else occupancy,
+    )
+    variation = functools.partial(isoline_variation, iso_sigma=0.005, line_sigma=0.05)
+    if config.startswith("pga"):
+        emitter = PGAMEEmitter(
+            config=PGAMEConfig(env_batch_size=batch, critic_hidden_layer_size=(64, 64)),
+            policy_network=policy,
+            env=env,
+            variation_fn=variation,
+        )
+    else:
+        emitter = MixingEmitter(
+            mutation_fn=None, variation_fn=variation, variation_percentage=1.0, batch_size=batch
+        )
+    offset = environments.reward_offset["pointmaze"] * episode_length
+    map_elites = MAPElites(scoring, emitter, functools.partial(default_qd_metrics, qd_offset=offset))
+    key, init_key, policy_key = jax.random.split(jax.random.PRNGKey(0), 3)
+    genotypes = jax.vmap(policy.init, in_axes=(0, None))(
+        jax.random.split(policy_key, batch), jnp.zeros((env.observation_size,))
+    )
+    repertoire, emitter_state, _ = map_elites.init(genotypes, jnp.asarray(arrays["centroids"]), init_key)
+    loop = jax.jit(lambda carry: jax.lax.scan(map_elites.scan_update, carry, (), length=chunk))
+    held = {"carry": (repertoire, emitter_state, key)}
+
+    def call() -> None:
+        held["carry"], metrics = loop(held["carry"])
+        jax.block_until_ready(metrics)
+
+    return call, jax.__version__
+
+
+def serve(side: str, config: str, chunk: int, tessellations: Path) -> None:
+    """A child process: compile, run one chunk untimed, then time one chunk per line read."""
+    started = time.perf_counter()
+    call, jax_version = (qdframe_side if side == "qdframe" else qdax_side)(config, chunk, tessellations)
+    call()
+    ready = {"ready": True, "jax": jax_version, "compile_s": time.perf_counter() - started}
+    print(json.dumps(ready), flush=True)
+    for _ in sys.stdin:
+        begin = time.perf_counter()
+        call()
+        print(json.dumps({"seconds": time.perf_counter() - begin}), flush=True)
+
+
+class Child:
+    """One side's serving process, talked to over its stdin and stdout."""
+
+    def __init__(self, python: str, side: str, config: str, chunk: int, tessellations: Path):
+        command = [python, __file__, "--serve", side, "--configs", config, "--chunk", str(chunk)]
+        command += ["--tessellations", str(tessellations)]
+        environment = os.environ | {"PYTHONPATH": ""}
+        # Its stderr (QDax's import warnings, JAX's notices) stays out of the table, shown if it fails.
+        self.errors = tessellations.with_suffix(f".{side}.log")
+        with self.errors.open("w") as errors:
+            self.process = subprocess.Popen(
+                command,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=errors,
+                text=True,
+                env=environment,
+            )
+        self.ready = self._read()
+
+    def _read(self) -> dict:
+        line = self.process.stdout.readline()
+        if not line:
+            tail = self.errors.read_text()[-3000:]
+            raise RuntimeError(f"a child process ended early: {' '.join(self.process.args)}\n{tail}")
+        return json.loads(line)
+
+    def time_chunk(self) -> float:
+        self.process.stdin.write("go\n")
+        self.process.stdin.flush()
+        return self._read()["seconds"]
+
+    def close(self) -> None:
+        self.process.stdin.close()
+        self.process.wait()
+
+
+def reference_python(venv: Path) -> str:
+    """The reference venv's python, building the venv from the pinned requirements if it is missing."""
+    python = venv / "bin" / "python"
+    if not python.exists():
+        print(f"building the QDax 0.5.0 reference venv at {venv} (once; a few minutes)", flush=True)
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+        pip = [str(python), "-m", "pip", "install", "--quiet", "--no-deps", "-r", str(REQUIREMENTS)]
+        subprocess.run(pip, check=True)
+    return str(python)
+
+
+def commit() -> str:
+    """The checkout's commit, with ``+dirty`` when tracked files differ from it."""
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE)
+    dirty = subprocess.run(["git", "diff", "--quiet", "HEAD"], cwd=HERE).returncode != 0
+    return head.stdout.strip() + ("+dirty" if dirty else "")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--configs", nargs="+", default=list(PRESETS), choices=list(PRESETS))
+    parser.add_argument("--rounds", type=int, default=5, help="timed chunks per process, taken in turns")
+    parser.add_argument(
+        "--chunk", type=int, default=None, help="generations per timed call (default: per config)"
+    )
+    parser.add_argument("--qdax-venv", type=Path, default=HERE.parent / ".venv-qdax")
+    parser.add_argument("--no-record", action="store_true", help=f"do not append to {RECORD.name}")
+    parser.add_argument("--serve", choices=("qdframe", "qdax"), help=argparse.SUPPRESS)
+    parser.add_argument("--tessellations", type=Path, help=argparse.SUPPRESS)
+    arguments = parser.parse_args()
+    if arguments.serve:
+        serve(arguments.serve, arguments.configs[0], arguments.chunk, arguments.tessellations)
+        return
+
+    qdax_python = reference_python(arguments.qdax_venv)
+    children: dict[tuple[str, str], Child] = {}
+    with tempfile.TemporaryDirectory() as scratch:
+        for config in arguments.configs:
+            chunk = arguments.chunk or CHUNKS[config]
+            tessellations = Path(scratch) / f"{config}.npz"
+            for side, python in (("qdframe", sys.executable), ("qdax", qdax_python)):
+                children[config, side] = Child(python, side, config, chunk, tessellations)
+                ready = children[config, side].ready
+                print(
+                    f"{config:<15}{side:<9}ready: JAX {ready['jax']}, {ready['compile_s']:.0f} s", flush=True
+                )
+        times: dict[tuple[str, str], list[float]] = {name: [] for name in children}
+        for _ in range(arguments.rounds):
+            for name, child in children.items():
+                times[name].append(child.time_chunk() / (arguments.chunk or CHUNKS[name[0]]))
+        for child in children.values():
+            child.close()
+
+    print(f"\nseconds per generation, median of {arguments.rounds} rounds taken in turns ({commit()})")
+    print(f"{'config':<15}{'qdframe':>10}{'QDax 0.5.0':>12}{'ratio':>8}{'ratio range':>16}")
+    records = []
+    for config in arguments.configs:
+        ours, theirs = times[config, "qdframe"], times[config, "qdax"]
+        ratios = [a / b for a, b in zip(ours, theirs, strict=True)]
+        ratio = statistics.median(ours) / statistics.median(theirs)
+        print(
+            f"{config:<15}{1e3 * statistics.median(ours):8.1f}ms{1e3 * statistics.median(theirs):10.1f}ms"
+            f"{ratio:8.2f}{min(ratios):8.2f}-{max(ratios):.2f}"
+        )
+        records.append(
+            {
+                "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+                "commit": commit(),
+                "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+                "config": config,
+                "chunk": arguments.chunk or CHUNKS[config],
+                "rounds": arguments.rounds,
+                "jax": {side: children[config, side].ready["jax"] for side in ("qdframe", "qdax")},
+                "qdframe_s": ours,
+                "qdax_s": theirs,
+                "ratio": ratio,
+            }
+        )
+    if "ga-occupancy" in arguments.configs and "ga-custom" in arguments.configs:
+        occupancy, custom = (statistics.median(times[c, "qdframe"]) for c in ("ga-occupancy", "ga-custom"))
+        print(f"qdframe occupancy / last-position, same run: {occupancy / custom:.2f}x")
+    if not arguments.no_record:
+        with RECORD.open("a") as record:
+            record.writelines(json.dumps(line) + "\n" for line in records)
+        print(f"appended to {RECORD.relative_to(HERE.parent)}")
+
+
+if __name__ == "__main__":
+    main()
