@@ -35,14 +35,17 @@ def nearest_centroid(
     """Index of the nearest centroid (Euclidean) of every point; ties go to the lower index (exact search).
 
     Distances are computed ``chunk_size`` points at a time as
-    ``|c|^2 - 2 x.c`` (one matrix product per chunk), so memory stays at
-    ``chunk_size x centroids`` however many points there are; nothing of size
+    ``|c|^2 - 2 c.x`` (one matrix product per chunk), so memory stays at
+    ``centroids x chunk_size`` however many points there are; nothing of size
     ``points x centroids x dim`` is ever built. The index is found as the
-    smallest index attaining the chunk's row minimum: two plain reductions,
-    which XLA runs several times faster on CPU than ``argmin``'s paired
-    (value, index) reduction. The product runs at ``HIGHEST`` precision (full
-    float32 where a GPU would default to TF32), so that CPU and GPU assign the
-    same bins; on CPU it costs nothing.
+    smallest index attaining the chunk's minimum over centroids: two plain
+    reductions, which XLA runs several times faster on CPU than ``argmin``'s
+    paired (value, index) reduction. Centroids lie along the leading axis of
+    each chunk's distances, so both reductions run over rows, element-wise
+    across the chunk's points, which XLA's CPU backend vectorises (a reduction
+    along the trailing axis it does not). The product runs at ``HIGHEST``
+    precision (full float32 where a GPU would default to TF32), so that CPU and
+    GPU assign the same bins; on CPU it costs nothing.
 
     ``search="approximate"`` picks the minimum of the same distances with
     ``jax.lax.approx_min_k`` (k=1, ``recall_target``): the TPU-KNN algorithm
@@ -56,15 +59,16 @@ def nearest_centroid(
     chunk_size = min(chunk_size, n_points)
     n_chunks = -(-n_points // chunk_size)
     padded = jnp.pad(points, ((0, n_chunks * chunk_size - n_points), (0, 0)))
-    squared_norms = jnp.sum(centroids**2, axis=1)[None, :]
-    index = jnp.arange(n_centroids)[None, :]
+    squared_norms = jnp.sum(centroids**2, axis=1)[:, None]
+    index = jnp.arange(n_centroids)[:, None]
 
     def nearest(chunk: Float[Array, "chunk dim"]) -> Int[Array, " chunk"]:
-        distance = squared_norms - 2.0 * jnp.matmul(chunk, centroids.T, precision=jax.lax.Precision.HIGHEST)
+        distance = squared_norms - 2.0 * jnp.matmul(centroids, chunk.T, precision=jax.lax.Precision.HIGHEST)
         if search == "approximate":
-            return jax.lax.approx_min_k(distance, k=1, recall_target=recall_target)[1][:, 0]
-        closest = jnp.min(distance, axis=1, keepdims=True)
-        return jnp.min(jnp.where(distance <= closest, index, n_centroids - 1), axis=1)
+            found = jax.lax.approx_min_k(distance, k=1, reduction_dimension=0, recall_target=recall_target)
+            return found[1][0]
+        closest = jnp.min(distance, axis=0, keepdims=True)
+        return jnp.min(jnp.where(distance <= closest, index, n_centroids - 1), axis=0)
 
     chunks = padded.reshape(n_chunks, chunk_size, points.shape[1])
     return jax.lax.map(nearest, chunks).reshape(-1)[:n_points]
