@@ -124,8 +124,9 @@ def main() -> None:
     offspring = state.archive.sample(experiment.batch_size, key=key)
     fitness, rollout = score(algorithm.scorer, offspring, key)
     features = algorithm.descriptor.features(rollout)
+    descriptors = eqx.filter_jit(MAPElites.describe)(algorithm, state.descriptor_state, rollout, key=key)
     _, evaluation = eqx.filter_jit(MAPElites.insert)(
-        algorithm, state.archive, offspring, fitness, rollout, features, state.descriptor_state, key=key
+        algorithm, state.archive, offspring, fitness, rollout, features, descriptors
     )
 
     def copy(tree):

@@ -52,8 +52,14 @@ CHUNKS = {"ga-occupancy": 50, "ga-custom": 50, "pga-occupancy": 4}
 """Generations per timed call: a GA generation takes tens of milliseconds, a PGA one seconds."""
 
 
-def qdframe_side(config: str, chunk: int, tessellations: Path) -> tuple[Callable[[], None], str]:
-    """The compiled qdframe loop of ``config``; writes its bins and centroids to ``tessellations``."""
+def qdframe_side(
+    config: str, chunk: int, tessellations: Path, devices: str
+) -> tuple[Callable[[], None], str]:
+    """The compiled qdframe loop of ``config`` on ``devices``; bins and centroids go to ``tessellations``."""
+    if devices != "1":
+        from qdframe.engine.devices import expose_cpu_cores
+
+        expose_cpu_cores()  # before JAX starts, as the qdframe command does: every core a device
     import jax
     import numpy as np
 
@@ -61,7 +67,9 @@ def qdframe_side(config: str, chunk: int, tessellations: Path) -> tuple[Callable
     from qdframe.app.sources import load_raw
     from qdframe.engine.map_elites import run_compiled
 
-    assembly = Experiment.model_validate(load_raw(PRESETS[config]) | {"output_dir": None}).build()
+    algorithm = {"name": "map-elites", "devices": devices if devices == "all" else int(devices)}
+    raw = load_raw(PRESETS[config]) | {"output_dir": None, "algorithm": algorithm}
+    assembly = Experiment.model_validate(raw).build()
     algorithm, held = assembly.algorithm, {"state": assembly.state}
     arrays = {"centroids": np.asarray(held["state"].archive.centroids)}
     if hasattr(algorithm.descriptor, "bins"):
@@ -80,8 +88,9 @@ def qdframe_side(config: str, chunk: int, tessellations: Path) -> tuple[Callable
     return call, jax.__version__
 
 
-def qdax_side(config: str, chunk: int, tessellations: Path) -> tuple[Callable[[], None], str]:
-    """The compiled QDax 0.5.0 loop of ``config``, with the qdframe side's bins and centroids."""
+def qdax_side(config: str, chunk: int, tessellations: Path, devices: str) -> tuple[Callable[[], None], str]:
+    """The compiled QDax 0.5.0 loop of ``config`` on one device, with the qdframe side's tessellations."""
+    del devices  # QDax's MAPElites has no population split
     import functools
 
     import jax
@@ -151,10 +160,11 @@ def qdax_side(config: str, chunk: int, tessellations: Path) -> tuple[Callable[[]
     return call, jax.__version__
 
 
-def serve(side: str, config: str, chunk: int, tessellations: Path) -> None:
+def serve(side: str, config: str, chunk: int, tessellations: Path, devices: str) -> None:
     """A child process: compile, run one chunk untimed, then time one chunk per line read."""
     started = time.perf_counter()
-    call, jax_version = (qdframe_side if side == "qdframe" else qdax_side)(config, chunk, tessellations)
+    build = qdframe_side if side == "qdframe" else qdax_side
+    call, jax_version = build(config, chunk, tessellations, devices)
     call()
     ready = {"ready": True, "jax": jax_version, "compile_s": time.perf_counter() - started}
     print(json.dumps(ready), flush=True)
@@ -167,9 +177,9 @@ def serve(side: str, config: str, chunk: int, tessellations: Path) -> None:
 class Child:
     """One side's serving process, talked to over its stdin and stdout."""
 
-    def __init__(self, python: str, side: str, config: str, chunk: int, tessellations: Path):
+    def __init__(self, python: str, side: str, config: str, chunk: int, tessellations: Path, devices: str):
         command = [python, __file__, "--serve", side, "--configs", config, "--chunk", str(chunk)]
-        command += ["--tessellations", str(tessellations)]
+        command += ["--tessellations", str(tessellations), "--devices", devices]
         environment = os.environ | {"PYTHONPATH": ""}
         # Its stderr (QDax's import warnings, JAX's notices) stays out of the table, shown if it fails.
         self.errors = tessellations.with_suffix(f".{side}.log")
@@ -226,13 +236,18 @@ def main() -> None:
     parser.add_argument(
         "--chunk", type=int, default=None, help="generations per timed call (default: per config)"
     )
+    parser.add_argument(
+        "--devices", default="1", help="qdframe's algorithm.devices: CPU cores sharing a batch, or all"
+    )
     parser.add_argument("--qdax-venv", type=Path, default=HERE.parent / ".venv-qdax")
     parser.add_argument("--no-record", action="store_true", help=f"do not append to {RECORD.name}")
     parser.add_argument("--serve", choices=("qdframe", "qdax"), help=argparse.SUPPRESS)
     parser.add_argument("--tessellations", type=Path, help=argparse.SUPPRESS)
     arguments = parser.parse_args()
     if arguments.serve:
-        serve(arguments.serve, arguments.configs[0], arguments.chunk, arguments.tessellations)
+        serve(
+            arguments.serve, arguments.configs[0], arguments.chunk, arguments.tessellations, arguments.devices
+        )
         return
 
     qdax_python = reference_python(arguments.qdax_venv)
@@ -242,7 +257,7 @@ def main() -> None:
             chunk = arguments.chunk or CHUNKS[config]
             tessellations = Path(scratch) / f"{config}.npz"
             for side, python in (("qdframe", sys.executable), ("qdax", qdax_python)):
-                children[config, side] = Child(python, side, config, chunk, tessellations)
+                children[config, side] = Child(python, side, config, chunk, tessellations, arguments.devices)
                 ready = children[config, side].ready
                 print(
                     f"{config:<15}{side:<9}ready: JAX {ready['jax']}, {ready['compile_s']:.0f} s", flush=True
@@ -254,7 +269,10 @@ def main() -> None:
         for child in children.values():
             child.close()
 
-    print(f"\nseconds per generation, median of {arguments.rounds} rounds taken in turns ({commit()})")
+    print(
+        f"\nseconds per generation, median of {arguments.rounds} rounds taken in turns ({commit()}; "
+        f"qdframe on {arguments.devices} device(s))"
+    )
     print(f"{'config':<15}{'qdframe':>10}{'QDax 0.5.0':>12}{'ratio':>8}{'ratio range':>16}")
     records = []
     for config in arguments.configs:
@@ -272,6 +290,7 @@ def main() -> None:
                 "machine": f"{platform.machine()}, {os.cpu_count()} cores",
                 "config": config,
                 "chunk": arguments.chunk or CHUNKS[config],
+                "qdframe_devices": arguments.devices,
                 "rounds": arguments.rounds,
                 "jax": {side: children[config, side].ready["jax"] for side in ("qdframe", "qdax")},
                 "qdframe_s": ours,
