@@ -225,8 +225,8 @@ def reference_python(venv: Path) -> str:
 def commit() -> str:
     """The checkout's commit, with ``+dirty`` when tracked files but the record differ from it."""
     head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE)
-    others = ["git", "diff", "--quiet", "HEAD", "--", ".", f":!{RECORD.name}"]
-    dirty = subprocess.run(others, cwd=HERE).returncode != 0
+    others = ["git", "diff", "--quiet", "HEAD", "--", ".", f":!{RECORD.relative_to(HERE.parent)}"]
+    dirty = subprocess.run(others, cwd=HERE.parent).returncode != 0
     return head.stdout.strip() + ("+dirty" if dirty else "")
 
 
