@@ -10,7 +10,14 @@ from hypothesis.extra.numpy import arrays
 from pydantic import ValidationError
 
 from qdframe.archives.cvt import CVTArchiveConfig
-from qdframe.core.cvt import dirichlet_centroids, kmeans_centroids, nearest_centroid
+from qdframe.core.cvt import (
+    CELLS_PER_SIDE,
+    MAX_CELLS,
+    cell_index,
+    dirichlet_centroids,
+    kmeans_centroids,
+    nearest_centroid,
+)
 from qdframe.descriptors.occupancy import OccupancyConfig
 
 from helpers import equations, primitive_names
@@ -47,6 +54,32 @@ def test_nearest_centroid_matches_brute_force(search, points, centroids, chunk_s
 def test_nearest_centroid_breaks_ties_towards_the_lower_index():
     centroids = jnp.array([[1.0, 0.0], [-1.0, 0.0], [1.0, 0.0]])
     np.testing.assert_array_equal(nearest_centroid(jnp.zeros((3, 2)), centroids), [0, 0, 0])
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    dim=st.integers(1, 4),
+    n_centroids=st.sampled_from([1, 7, 60]),
+    seed=st.integers(0, 2**16),
+    grid=st.booleans(),
+)
+def test_cell_index_finds_the_centroids_nearest_centroid_finds(dim, n_centroids, seed, grid):
+    """Bit for bit the same bins, ties included: points on a coarse grid and on the cube's faces tie often."""
+    centroid_key, point_key = jax.random.split(jax.random.key(seed))
+    centroids = jax.random.uniform(centroid_key, (n_centroids, dim), minval=-1.0, maxval=1.0)
+    if grid:
+        centroids = jnp.round(centroids * 4) / 4
+    points = jnp.clip(jax.random.uniform(point_key, (300, dim), minval=-1.3, maxval=1.3), -1.0, 1.0)
+    points = jnp.round(points * 8) / 8 if grid else points
+    index = cell_index(centroids)
+    np.testing.assert_array_equal(index.nearest(points, chunk_size=128), nearest_centroid(points, centroids))
+    np.testing.assert_array_equal(index.widened(index.width + 3).nearest(points), index.nearest(points))
+
+
+def test_cell_index_lists_fewer_candidates_than_centroids_and_stops_at_max_cells():
+    centroids = kmeans_centroids(501, -jnp.ones(4), jnp.ones(4), key=jax.random.key(0), samples=5000)
+    assert cell_index(centroids).width < 100
+    assert CELLS_PER_SIDE**5 > MAX_CELLS and cell_index(jnp.zeros((8, 5))) is None
 
 
 def test_kmeans_centroids_cover_the_box_evenly():

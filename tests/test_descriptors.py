@@ -3,7 +3,6 @@
 import dataclasses
 import math
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -13,6 +12,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from pydantic import ValidationError
 
+from qdframe.core.cvt import nearest_centroid
 from qdframe.core.spaces import Box, Simplex
 from qdframe.descriptors.foot_contact import FootContact, FootContactConfig
 from qdframe.descriptors.last_position import LastPosition
@@ -83,9 +83,14 @@ def test_occupancy_parts_choose_the_binned_dimensions_and_their_bounds(parts, di
 def test_occupancy_maps_bounded_coordinates_affinely_and_squashes_the_rest():
     # Bounded [-1, 1] and [0, 4], one-sided [0, inf) (squashed), unbounded.
     bounds = ((-1.0, 0.0, 0.0, -math.inf), (1.0, 4.0, math.inf, math.inf))
-    points = jnp.array([[0.5, 3.0, 2.0, -0.3], [-1.0, 0.0, 0.5, 5.0]])
+    # The third row lies past its bounded coordinates' bounds: onto the cube's faces.
+    points = jnp.array([[0.5, 3.0, 2.0, -0.3], [-1.0, 0.0, 0.5, 5.0], [1.5, -2.0, 0.5, 5.0]])
     expected = {
-        "unbounded": [[0.5, 0.5, np.tanh(2.0), np.tanh(-0.3)], [-1.0, -1.0, np.tanh(0.5), np.tanh(5.0)]],
+        "unbounded": [
+            [0.5, 0.5, np.tanh(2.0), np.tanh(-0.3)],
+            [-1.0, -1.0, np.tanh(0.5), np.tanh(5.0)],
+            [1.0, -1.0, np.tanh(0.5), np.tanh(5.0)],
+        ],
         "all": np.tanh(np.asarray(points)),
         "none": points,
     }
@@ -112,8 +117,9 @@ def test_point_maze_pairs_reach_the_outer_bins_unless_all_are_squashed(squash):
     # coordinate below tanh(1) = 0.76 < 0.8, nearer to the inner bin; the arena's and the
     # actions' bounds, mapped as they are, reach the outer one.
     corner = jnp.array([1.0, -1.0, 1.0, -1.0])
-    descriptor = OccupancyConfig(bins=2, samples=100, squash=squash).build(PointMazeConfig().build(), key=KEY)
-    descriptor = eqx.tree_at(lambda d: d.bins, descriptor, jnp.stack([0.6 * corner, corner]))
+    built = OccupancyConfig(bins=2, samples=100, squash=squash).build(PointMazeConfig().build(), key=KEY)
+    bounds = tuple(tuple(np.asarray(side).tolist()) for side in built.bounds)
+    descriptor = occupancy(jnp.stack([0.6 * corner, corner]), bounds, squash=squash)
     rollout = corner_run()
     assert np.asarray(rollout.observations)[0, -1].tolist() == [1.0, -1.0]  # the corner was reached
     inner, outer = np.asarray(describe(descriptor, rollout))[0]
@@ -146,6 +152,22 @@ def test_occupancy_search_option_reaches_the_bins_search_and_agrees_on_cpu():
     assert "approx_top_k" in primitive_names(approximate.bin_indices, rollout)
     assert "approx_top_k" not in primitive_names(exact.bin_indices, rollout)
     np.testing.assert_array_equal(approximate.bin_indices(rollout), exact.bin_indices(rollout))
+
+
+@pytest.mark.parametrize("squash", SQUASHES)
+def test_occupancy_bins_through_its_cell_index_where_pairs_stay_in_the_cube(squash):
+    """An exact search in 4-D goes through a `CellIndex`, unless ``none`` lets pairs leave the cube."""
+    rollout = make_rollout(
+        jax.random.uniform(jax.random.key(1), (4, 30, 2), minval=-1.5, maxval=1.5),
+        jax.random.uniform(jax.random.key(2), (4, 30, 2), minval=-1.5, maxval=1.5),
+        prefix_mask([30, 20, 10, 1], 30),
+    )
+    config = OccupancyConfig(bins=64, samples=500, squash=squash)
+    descriptor = config.build(PointMazeConfig().build(), key=KEY)
+    assert (descriptor.cells is None) == (squash == "none")
+    pairs = jnp.concatenate([rollout.observations, rollout.actions], axis=-1).reshape(-1, 4)
+    brute = nearest_centroid(descriptor.to_cube(pairs), descriptor.bins).reshape(4, 30)
+    np.testing.assert_array_equal(descriptor.bin_indices(rollout), brute)
 
 
 def test_occupancy_build_checks_the_tasks_bounds():

@@ -25,11 +25,12 @@ def to_cube(
     bounds: tuple[Float[Array, " dim"], Float[Array, " dim"]],
     squash: Squash,
 ) -> Float[Array, "points dim"]:
-    """Points in [-1, 1]^dim: ``tanh`` where ``squash`` says, else affine or raw.
+    """Points in [-1, 1]^dim (raw under ``none``): ``tanh`` where ``squash`` says, else affine.
 
     Under ``unbounded``, a coordinate with both bounds finite goes affinely
-    from ``[low, high]`` to [-1, 1] (the identity for [-1, 1]); the others,
-    one-sided ones included, go through ``tanh``.
+    from ``[low, high]`` to [-1, 1] (the identity for [-1, 1]), a value the
+    task lets past its bounds onto the cube's face; the others, one-sided ones
+    included, go through ``tanh``. Only ``none`` leaves the cube.
     """
     if squash == "none":
         return points
@@ -39,7 +40,8 @@ def to_cube(
     bounded = jnp.isfinite(low) & jnp.isfinite(high)
     centre = jnp.where(bounded, (low + high) / 2, 0.0)
     half_width = jnp.where(bounded, (high - low) / 2, 1.0)
-    return jnp.where(bounded[None, :], (points - centre[None, :]) / half_width[None, :], jnp.tanh(points))
+    affine = jnp.clip((points - centre[None, :]) / half_width[None, :], -1.0, 1.0)
+    return jnp.where(bounded[None, :], affine, jnp.tanh(points))
 
 
 def checked_bounds(low: tuple[float, ...], high: tuple[float, ...], size: int, what: str) -> Bounds:

@@ -21,7 +21,7 @@ from jaxtyping import Array, Float, Int
 from pydantic import Field, PositiveInt, model_validator
 
 from ..core.config import DescriptorConfig
-from ..core.cvt import RecallTarget, Search, kmeans_centroids, nearest_centroid
+from ..core.cvt import CellIndex, RecallTarget, Search, cell_index, kmeans_centroids, nearest_centroid
 from ..core.protocols import Env
 from ..core.spaces import Simplex
 from ..core.types import Bounds, Descriptors, Key, Keys, Rollout
@@ -40,6 +40,10 @@ class Occupancy(AbstractFixedDescriptor):
     the task's ``(low, high)`` of the binned coordinates (``-inf`` / ``inf``
     where unbounded); ``squash`` says how they reach the bins' cube (`to_cube`);
     ``chunk_size``, ``search`` and ``recall_target`` are `nearest_centroid`'s.
+    Where the pairs surely lie in the cube (any ``squash`` but ``none``), an
+    exact search in four dimensions or fewer goes through a `CellIndex` of the
+    bins, which finds the same bins with a fraction of the distances; it is
+    built from ``bins`` here, so new bins make a new descriptor.
     """
 
     bins: Float[Array, "bins dim"]
@@ -49,6 +53,7 @@ class Occupancy(AbstractFixedDescriptor):
     chunk_size: int = eqx.field(static=True)
     search: Search = eqx.field(static=True)
     recall_target: float = eqx.field(static=True)
+    cells: CellIndex | None
     space: Simplex
 
     def __init__(
@@ -64,6 +69,7 @@ class Occupancy(AbstractFixedDescriptor):
         self.bins, self.parts, self.squash, self.chunk_size = bins, parts, squash, chunk_size
         self.search, self.recall_target = search, recall_target
         self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
+        self.cells = cell_index(bins) if search == "exact" and squash != "none" else None
         self.space = Simplex(bins.shape[0])
 
     def to_cube(self, points: Float[Array, "points dim"]) -> Float[Array, "points dim"]:
@@ -75,6 +81,8 @@ class Occupancy(AbstractFixedDescriptor):
         points = _select(rollout, self.parts)
         batch, time, dim = points.shape
         flat = self.to_cube(points.reshape(batch * time, dim))
+        if self.cells is not None:
+            return self.cells.nearest(flat, chunk_size=self.chunk_size).reshape(batch, time)
         bins = nearest_centroid(
             flat, self.bins, chunk_size=self.chunk_size, search=self.search, recall_target=self.recall_target
         )

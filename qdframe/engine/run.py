@@ -23,6 +23,7 @@ import numpy as np
 from jax.sharding import PartitionSpec
 from jaxtyping import Array, Int, PyTree
 
+from ..core.cvt import CellIndex
 from ..core.results import RunResult
 from .assembly import assemble
 from .checkpoint import resume_runs
@@ -131,10 +132,28 @@ def run_mapped(algorithms: MAPElites, states: QDState, generations: int, devices
 
 
 def stack_trees(trees: list) -> object:
-    """Stack the arrays of structurally equal pytrees along a new leading axis (static parts shared)."""
+    """Stack the arrays of structurally equal pytrees along a new leading axis (static parts shared).
+
+    Cell indices (`CellIndex`, e.g. each seed's occupancy bins) are first widened
+    to the widest among the trees, so that their candidate tables stack.
+    """
+    widths = [
+        node.width for tree in trees for node in jax.tree.leaves(tree, is_leaf=_is_cells) if _is_cells(node)
+    ]
+    if widths:
+        trees = [
+            jax.tree.map(
+                lambda node: node.widened(max(widths)) if _is_cells(node) else node, tree, is_leaf=_is_cells
+            )
+            for tree in trees
+        ]
     arrays = [eqx.filter(tree, eqx.is_array) for tree in trees]
     static = eqx.filter(trees[0], eqx.is_array, inverse=True)
     return eqx.combine(jax.tree.map(lambda *leaves: jnp.stack(leaves), *arrays), static)
+
+
+def _is_cells(node: object) -> bool:
+    return isinstance(node, CellIndex)
 
 
 def _index(tree: object, i: int) -> object:
