@@ -35,7 +35,9 @@ nav:
       - "Results: Point-Maze as the authors ran it": results/pointmaze-authors/report.md
   - Reports: reports.md
   - Scaling: scaling.md
-  - Benchmarks: benchmarks.md
+  - Benchmarks:
+      - benchmarks.md
+      - "Results: speed beside QDax 0.5.0": results/speed.md
   - API reference:
       - api/index.md
       - Protocols & types: api/protocols.md
