@@ -1,11 +1,14 @@
-"""qdframe beside QDax 0.5.0 on Point-Maze: seconds per generation, side by side, and their ratio.
+"""qdframe beside QDax 0.5.0: seconds per generation or per rollout, side by side, and their ratio.
 
-Three configurations, each at one preset's sizes (batch 128, 200 steps, policy
-64x64, a CVT archive of 1001 centroids):
+Three Point-Maze configurations, each at one preset's sizes (batch 128, 200
+steps, policy 64x64, a CVT archive of 1001 centroids):
 - ``ga-occupancy``: iso-line MAP-Elites, occupancy over 501 state-action bins
   (``pointmaze-occupancy``);
 - ``ga-custom``: the same with the final position (``pointmaze-custom``);
-- ``pga-occupancy``: PGA-MAP-Elites, table 4, critic 64x64 (``pointmaze-pga-occupancy``).
+- ``pga-occupancy``: PGA-MAP-Elites, table 4, critic 64x64 (``pointmaze-pga-occupancy``);
+and two physics ones, ``ant-trap-steps`` and ``ant-maze-steps``: 128 ants (the
+``*-occupancy`` presets' task, walls included) stepped 200 steps under uniform
+random actions, against QDax's brax.v1 ``anttrap`` and ``antmaze``.
 
 Each side runs in its own process (the two stacks need different JAX versions):
 qdframe from this venv, QDax 0.5.0 with brax.v1's Point-Maze from the reference
@@ -48,8 +51,32 @@ PRESETS = {
     "ga-custom": "pointmaze-custom",
     "pga-occupancy": "pointmaze-pga-occupancy",
 }
-CHUNKS = {"ga-occupancy": 50, "ga-custom": 50, "pga-occupancy": 4}
-"""Generations per timed call: a GA generation takes tens of milliseconds, a PGA one seconds."""
+STEPS = {
+    "ant-trap-steps": ("ant-trap-occupancy", "anttrap"),
+    "ant-maze-steps": ("ant-maze-occupancy", "antmaze"),
+}
+"""The physics configurations: qdframe's preset whose task is stepped, and QDax's brax.v1 task."""
+CHUNKS = {"ga-occupancy": 50, "ga-custom": 50, "pga-occupancy": 4} | dict.fromkeys(STEPS, 1)
+"""Generations (rollouts, for the physics) per timed call: a GA generation takes tens of
+milliseconds, a PGA one seconds."""
+ROLLOUT = (128, 200)
+"""The physics configurations' batch of ants and steps per call."""
+
+
+def random_steps(env, reset_keys) -> Callable[[], None]:
+    """A compiled call: each of ``reset_keys``' ants reset and stepped ``ROLLOUT[1]`` random steps."""
+    import jax
+
+    def episode(key):
+        reset_key, action_key = jax.random.split(key)
+        actions = jax.random.uniform(action_key, (ROLLOUT[1], env.action_size), minval=-1.0, maxval=1.0)
+        final, _ = jax.lax.scan(
+            lambda state, action: (env.step(state, action), None), env.reset(reset_key), actions
+        )
+        return final.obs
+
+    rollout = jax.jit(jax.vmap(episode))
+    return lambda: jax.block_until_ready(rollout(reset_keys))
 
 
 def qdframe_side(
@@ -67,6 +94,9 @@ def qdframe_side(
     from qdframe.app.sources import load_raw
     from qdframe.engine.map_elites import run_compiled
 
+    if config in STEPS:
+        env = Experiment.model_validate(load_raw(STEPS[config][0])).env.build()
+        return random_steps(env, jax.random.split(jax.random.key(0), ROLLOUT[0])), jax.__version__
     algorithm = {"name": "map-elites", "devices": devices if devices == "all" else int(devices)}
     raw = load_raw(PRESETS[config]) | {"output_dir": None, "algorithm": algorithm}
     assembly = Experiment.model_validate(raw).build()
@@ -96,12 +126,16 @@ def qdax_side(config: str, chunk: int, tessellations: Path, devices: str) -> tup
     import jax
     import jax.numpy as jnp
     import numpy as np
+    from qdax.tasks.brax import v1 as environments
+
+    if config in STEPS:
+        env = environments.create(STEPS[config][1], episode_length=1000)
+        return random_steps(env, jax.random.split(jax.random.PRNGKey(0), ROLLOUT[0])), jax.__version__
     from qdax.core.emitters.mutation_operators import isoline_variation
     from qdax.core.emitters.pga_me_emitter import PGAMEConfig, PGAMEEmitter
     from qdax.core.emitters.standard_emitters import MixingEmitter
     from qdax.core.map_elites import MAPElites
     from qdax.core.neuroevolution.networks.networks import MLP
-    from qdax.tasks.brax import v1 as environments
     from qdax.tasks.brax.descriptor_extractors import get_final_xy_position
     from qdax.tasks.brax.v1.env_creators import (
         make_policy_network_play_step_fn_brax,
@@ -232,7 +266,7 @@ def commit() -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--configs", nargs="+", default=list(PRESETS), choices=list(PRESETS))
+    parser.add_argument("--configs", nargs="+", default=list(PRESETS), choices=[*PRESETS, *STEPS])
     parser.add_argument("--rounds", type=int, default=5, help="timed chunks per process, taken in turns")
     parser.add_argument(
         "--chunk", type=int, default=None, help="generations per timed call (default: per config)"
@@ -271,7 +305,8 @@ def main() -> None:
             child.close()
 
     print(
-        f"\nseconds per generation, median of {arguments.rounds} rounds taken in turns ({commit()}; "
+        f"\nseconds per generation (physics: per rollout of {ROLLOUT[0]} x {ROLLOUT[1]} steps), median of "
+        f"{arguments.rounds} rounds taken in turns ({commit()}; "
         f"qdframe on {arguments.devices} device(s))"
     )
     print(f"{'config':<15}{'qdframe':>10}{'QDax 0.5.0':>12}{'ratio':>8}{'ratio range':>16}")
