@@ -58,19 +58,24 @@ def nearest_centroid(
     tied ones, whichever the reduction keeps (the highest index, in a probe).
     ``benchmarks/approximate_centroids.py`` measures its recall and time.
     """
-    n_centroids = centroids.shape[0]
     squared_norms = jnp.sum(centroids**2, axis=1)[:, None]
-    index = jnp.arange(n_centroids)[:, None]
 
     def nearest(chunk: Float[Array, "chunk dim"]) -> Int[Array, " chunk"]:
         distance = squared_norms - 2.0 * jnp.matmul(centroids, chunk.T, precision=jax.lax.Precision.HIGHEST)
         if search == "approximate":
             found = jax.lax.approx_min_k(distance, k=1, reduction_dimension=0, recall_target=recall_target)
             return found[1][0]
-        closest = jnp.min(distance, axis=0, keepdims=True)
-        return jnp.min(jnp.where(distance <= closest, index, n_centroids - 1), axis=0)
+        return _first_minimum(distance, axis=0)
 
     return _by_chunks(nearest, points, chunk_size)
+
+
+def _first_minimum(distance: Float[Array, "rows columns"], axis: int) -> Int[Array, " others"]:
+    """The lowest index along ``axis`` attaining the minimum: two plain reductions (`nearest_centroid`)."""
+    size = distance.shape[axis]
+    closest = jnp.min(distance, axis=axis, keepdims=True)
+    index = jax.lax.broadcasted_iota(jnp.int32, distance.shape, axis)
+    return jnp.min(jnp.where(distance <= closest, index, size - 1), axis=axis)
 
 
 def _by_chunks(
@@ -124,7 +129,6 @@ class CellIndex(eqx.Module):
         """The nearest centroid of every point (each in the cube), ``chunk_size`` points at a time."""
         dim = points.shape[1]
         strides = (self.per_side ** jnp.arange(dim - 1, -1, -1))[None, :]
-        slots = jnp.arange(self.width)[None, :]
 
         def nearest(chunk: Float[Array, "chunk dim"]) -> Int[Array, " chunk"]:
             position = jnp.floor((chunk + 1.0) * (self.per_side / 2)).astype(jnp.int32)
@@ -134,8 +138,7 @@ class CellIndex(eqx.Module):
             for axis in range(1, dim):
                 products = products + candidates[..., axis] * chunk[:, None, axis]
             distance = jnp.take(self.squared_norms, cell, axis=0) - 2.0 * products
-            closest = jnp.min(distance, axis=1, keepdims=True)
-            slot = jnp.min(jnp.where(distance <= closest, slots, self.width - 1), axis=1)
+            slot = _first_minimum(distance, axis=1)
             return jnp.take_along_axis(jnp.take(self.indices, cell, axis=0), slot[:, None], axis=1)[:, 0]
 
         return _by_chunks(nearest, points, chunk_size)
