@@ -26,20 +26,12 @@ from qdframe.envs.ant_maze import AntMazeConfig, AntMazeNoJumpConfig
 from qdframe.envs.ant_trap import AntTrapConfig
 from qdframe.envs.walker2d import Walker2DConfig
 
-from timing import median_seconds
+from timing import median_seconds, random_rollout
 
 
 def steps_per_second(env, batch: int, steps: int, repeats: int) -> float:
-    def episode(key):
-        reset_key, action_key = jax.random.split(key)
-        actions = jax.random.uniform(action_key, (steps, env.action_size), minval=-1.0, maxval=1.0)
-        return jax.lax.scan(
-            lambda state, action: (env.step(state, action), None), env.reset(reset_key), actions
-        )[0]
-
-    rollout = jax.jit(jax.vmap(episode))
     keys = jax.random.split(jax.random.key(0), batch)
-    return batch * steps / median_seconds(lambda: rollout(keys).obs, repeats)
+    return batch * steps / median_seconds(random_rollout(env, keys, steps), repeats)
 
 
 def main() -> None:

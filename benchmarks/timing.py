@@ -1,4 +1,7 @@
-"""Timing shared by the benchmark scripts."""
+"""Timing shared by the benchmark scripts, and the random rollout they time a task's steps with.
+
+Imports only JAX and NumPy, so that scripts run in the QDax reference venv can use it too.
+"""
 
 from __future__ import annotations
 
@@ -39,3 +42,21 @@ def interleaved_median_seconds(calls: dict[str, Callable[[], object]], repeats: 
             jax.block_until_ready(call())
             times[name].append(time.perf_counter() - start)
     return {name: float(np.median(seconds)) for name, seconds in times.items()}
+
+
+def random_rollout(env, reset_keys: jax.Array, steps: int) -> Callable[[], jax.Array]:
+    """A compiled call: one env per key of ``reset_keys`` reset and stepped ``steps`` uniform random actions.
+
+    ``env`` is any Brax-style task (``reset``, ``step``, ``action_size``): qdframe's or brax.v1's.
+    """
+
+    def episode(key):
+        reset_key, action_key = jax.random.split(key)
+        actions = jax.random.uniform(action_key, (steps, env.action_size), minval=-1.0, maxval=1.0)
+        final, _ = jax.lax.scan(
+            lambda state, action: (env.step(state, action), None), env.reset(reset_key), actions
+        )
+        return final.obs
+
+    rollout = jax.jit(jax.vmap(episode))
+    return lambda: rollout(reset_keys)

@@ -43,6 +43,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from timing import random_rollout
+
 HERE = Path(__file__).resolve().parent
 RECORD = HERE / "versus_qdax.jsonl"
 REQUIREMENTS = HERE / "qdax-0.5.0-requirements.txt"
@@ -63,22 +65,6 @@ ROLLOUT = (128, 200)
 """The physics configurations' batch of ants and steps per call."""
 
 
-def random_steps(env, reset_keys) -> Callable[[], None]:
-    """A compiled call: each of ``reset_keys``' ants reset and stepped ``ROLLOUT[1]`` random steps."""
-    import jax
-
-    def episode(key):
-        reset_key, action_key = jax.random.split(key)
-        actions = jax.random.uniform(action_key, (ROLLOUT[1], env.action_size), minval=-1.0, maxval=1.0)
-        final, _ = jax.lax.scan(
-            lambda state, action: (env.step(state, action), None), env.reset(reset_key), actions
-        )
-        return final.obs
-
-    rollout = jax.jit(jax.vmap(episode))
-    return lambda: jax.block_until_ready(rollout(reset_keys))
-
-
 def qdframe_side(
     config: str, chunk: int, tessellations: Path, devices: str
 ) -> tuple[Callable[[], None], str]:
@@ -96,7 +82,8 @@ def qdframe_side(
 
     if config in STEPS:
         env = Experiment.model_validate(load_raw(STEPS[config][0])).env.build()
-        return random_steps(env, jax.random.split(jax.random.key(0), ROLLOUT[0])), jax.__version__
+        call = random_rollout(env, jax.random.split(jax.random.key(0), ROLLOUT[0]), ROLLOUT[1])
+        return lambda: jax.block_until_ready(call()), jax.__version__
     algorithm = {"name": "map-elites", "devices": devices if devices == "all" else int(devices)}
     raw = load_raw(PRESETS[config]) | {"output_dir": None, "algorithm": algorithm}
     assembly = Experiment.model_validate(raw).build()
@@ -130,7 +117,8 @@ def qdax_side(config: str, chunk: int, tessellations: Path, devices: str) -> tup
 
     if config in STEPS:
         env = environments.create(STEPS[config][1], episode_length=1000)
-        return random_steps(env, jax.random.split(jax.random.PRNGKey(0), ROLLOUT[0])), jax.__version__
+        call = random_rollout(env, jax.random.split(jax.random.PRNGKey(0), ROLLOUT[0]), ROLLOUT[1])
+        return lambda: jax.block_until_ready(call()), jax.__version__
     from qdax.core.emitters.mutation_operators import isoline_variation
     from qdax.core.emitters.pga_me_emitter import PGAMEConfig, PGAMEEmitter
     from qdax.core.emitters.standard_emitters import MixingEmitter
