@@ -141,9 +141,10 @@ def stack_trees(trees: list) -> object:
         node.width for tree in trees for node in jax.tree.leaves(tree, is_leaf=_is_cells) if _is_cells(node)
     ]
     if widths:
+        widest = max(widths)
         trees = [
             jax.tree.map(
-                lambda node: node.widened(max(widths)) if _is_cells(node) else node, tree, is_leaf=_is_cells
+                lambda node: node.widened(widest) if _is_cells(node) else node, tree, is_leaf=_is_cells
             )
             for tree in trees
         ]
