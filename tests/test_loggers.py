@@ -4,6 +4,7 @@ import csv
 import json
 import struct
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -61,13 +62,25 @@ def purge_steps(events: list[Event]) -> list[int]:
     return [event.step for event in events if event.session_log.status == SessionLog.START]
 
 
-def wandb_records(run_directory: Path) -> list[wandb_pb.Record]:
-    """The records of an offline W&B run, read from its ``.wandb`` file.
+def wandb_records(run_directory: Path, timeout: float = 60.0) -> list[wandb_pb.Record]:
+    """The records of a finished offline W&B run, read from its ``.wandb`` file.
 
-    The file is a 7-byte header, then 32 KiB blocks of chunks, each behind a 7-byte
-    header (checksum, length, kind: 1 whole, 2 first, 3 middle, 4 last part of a record).
+    W&B's service writes the file in its own process and may still be writing after
+    ``finish`` returns (on a loaded CI machine the file had no run record yet), so this reads again
+    until the last record is the run's exit, for at most ``timeout`` seconds.
     """
-    [path] = run_directory.glob("*.wandb")
+    deadline = time.monotonic() + timeout
+    while True:
+        records = [record for path in run_directory.glob("*.wandb") for record in read_records(path)]
+        if (records and records[-1].WhichOneof("record_type") == "exit") or time.monotonic() > deadline:
+            return records
+        time.sleep(0.1)
+
+
+def read_records(path: Path) -> list[wandb_pb.Record]:
+    """The whole records in a ``.wandb`` file: a 7-byte header, then 32 KiB blocks of chunks,
+    each behind a 7-byte header (checksum, length, kind: 1 whole, 2 first, 3 middle, 4 last
+    part of a record)."""
     data, position, records, pending = path.read_bytes(), 7, [], b""
     while position + 7 <= len(data):
         room = 32768 - position % 32768
@@ -75,6 +88,8 @@ def wandb_records(run_directory: Path) -> list[wandb_pb.Record]:
         if room < 7 or (kind, length) == (0, 0):  # the rest of the block is padding
             position += room
             continue
+        if position + 7 + length > len(data):  # a chunk still being written
+            break
         pending += data[position + 7 : position + 7 + length]
         position += 7 + length
         if kind in (1, 4):
