@@ -101,5 +101,5 @@ def unstructured_archive(capacity, descriptor_size, genotype_example, extras_exa
 
 def occupancy(bins, bounds, **options) -> Occupancy:
     """An `Occupancy` descriptor over ``bins`` with the ``occupancy`` config's defaults but ``options``."""
-    fields = ("parts", "squash", "chunk_size", "search", "recall_target")
+    fields = ("parts", "squash", "chunk_size", "search", "recall_target", "discount")
     return Occupancy(bins, bounds, **defaults(OccupancyConfig, *fields, **options))

@@ -198,6 +198,20 @@ def test_occupancy_pools_repeats_before_normalising():
     np.testing.assert_allclose(histogram, [[2 / 3, 0.0, 0.0, 1 / 3]], rtol=1e-6)
 
 
+def test_discounted_occupancy_weighs_step_t_by_gamma_to_the_t_over_the_valid_steps_of_all_repeats():
+    observations = np.array([[[-2.0, -2.0], [2.0, 2.0], [2.0, 2.0]], [[2.0, 2.0], [-2.0, -2.0], [0.0, 0.0]]])
+    mask = np.array([[True, True, True], [True, True, False]])  # policy 0, repeats 0 and 1
+    rollout = make_rollout(observations, np.zeros((2, 3, 2)), mask, repeats=2)
+    bins = corner_bins()
+    discounted = occupancy(bins.bins, UNBOUNDED, parts="state", discount=0.5)
+    # By hand: bin 0 gets 1 (repeat 0, t=0) + 0.5 (repeat 1, t=1); bin 3 gets 0.5 + 0.25 + 1.
+    total = 1 + 0.5 + 0.5 + 0.25 + 1
+    np.testing.assert_allclose(describe(discounted, rollout), [[1.5 / total, 0, 0, 1.75 / total]], rtol=1e-6)
+    np.testing.assert_allclose(describe(bins, rollout), [[2 / 5, 0, 0, 3 / 5]], rtol=1e-6)  # undiscounted
+    with pytest.raises(ValidationError, match="discount"):
+        OccupancyConfig(discount=0.0)
+
+
 @pytest.mark.parametrize("squash", SQUASHES)
 @settings(max_examples=25, deadline=None)
 @given(

@@ -1,4 +1,4 @@
-"""The rollout scorer: masking after done, fitness, fixed and random starts, repeats."""
+"""The rollout scorer: masking after done, fitness, fixed and random starts, repeats, action noise."""
 
 import equinox as eqx
 import jax
@@ -17,7 +17,7 @@ MLP = defaults(MLPConfig, "activation", "init")
 
 def scoring(**options) -> dict:
     """The scorer's options: the config's defaults with ``options``."""
-    return defaults(RolloutScorerConfig, "random_starts", "repeats", "chunk", **options)
+    return defaults(RolloutScorerConfig, "random_starts", "repeats", "chunk", "action_noise", **options)
 
 
 def population(n, *, key, hidden=(8,)):
@@ -117,3 +117,26 @@ def test_the_states_kept_are_those_of_the_rollouts_scored():
         np.testing.assert_array_equal(kept.observations, rollout.observations)
         np.testing.assert_array_equal(states.info["position"], rollout.extras["position"])
         np.testing.assert_array_equal(states.obs[:, :-1], rollout.observations[:, 1:])
+
+
+def test_action_noise_is_each_rollout_s_own_clipped_gaussian_and_none_leaves_the_task_as_it_is():
+    env = PointMaze(episode_length=100)
+    policies = constant_policy(4, [0.0, -0.95])
+    keys = policy_keys(jax.random.key(1), population_size(policies))
+    options = {"env": env, "start_key": jax.random.key(0)}
+    quiet = RolloutScorer(**options, **scoring(random_starts=True, repeats=2))
+    noisy = RolloutScorer(**options, **scoring(random_starts=True, repeats=2, action_noise=0.3))
+    (quiet_fitness, plain), (fitness, rollout) = quiet(policies, keys=keys), noisy(policies, keys=keys)
+    # Same starts, other actions: the noise has its own stream of each rollout's key.
+    np.testing.assert_array_equal(rollout.observations[:, 0], plain.observations[:, 0])
+    np.testing.assert_allclose(plain.actions, np.broadcast_to([0.0, -0.95], plain.actions.shape), atol=1e-6)
+    actions = np.asarray(rollout.actions)
+    assert actions.min() >= -1.0 and actions.max() <= 1.0  # clipped to the task's action bounds
+    assert np.mean(actions[:, :, 1] == -1.0) > 0.3  # -0.95 + noise: clipped about 43% of the time
+    noise = actions[:, :, 0][np.abs(actions[:, :, 0]) < 1.0]  # 0 + noise, clipped beyond 3.3 sigma only
+    assert abs(np.std(noise) - 0.3) < 0.03 and abs(np.mean(noise)) < 0.04  # 800 draws
+    assert not np.array_equal(actions[0], actions[1])  # the two repeats of a policy see other noise
+    assert not np.array_equal(actions[0], actions[2])  # and so do two policies
+    again = noisy(policies, keys=keys)[1]
+    np.testing.assert_array_equal(again.actions, rollout.actions)  # drawn from the keys alone
+    assert not np.allclose(fitness, quiet_fitness)

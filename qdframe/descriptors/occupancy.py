@@ -44,6 +44,11 @@ class Occupancy(AbstractFixedDescriptor):
     exact search in four dimensions or fewer goes through a `CellIndex` of the
     bins, which finds the same bins with a fraction of the distances; it is
     built from ``bins`` here, so new bins make a new descriptor.
+
+    ``discount`` below 1 weighs step ``t`` by ``discount ** t`` before
+    normalising: the discounted occupancy measure of RL,
+    ``(1 - gamma) sum_t gamma^t P(s_t, a_t)``, estimated from truncated
+    episodes; 1 counts every step alike, as the paper does.
     """
 
     bins: Float[Array, "bins dim"]
@@ -53,6 +58,7 @@ class Occupancy(AbstractFixedDescriptor):
     chunk_size: int = eqx.field(static=True)
     search: Search = eqx.field(static=True)
     recall_target: float = eqx.field(static=True)
+    discount: float = eqx.field(static=True)
     cells: CellIndex | None
     space: Simplex
 
@@ -65,9 +71,10 @@ class Occupancy(AbstractFixedDescriptor):
         chunk_size: int,
         search: Search,
         recall_target: float,
+        discount: float,
     ):
         self.bins, self.parts, self.squash, self.chunk_size = bins, parts, squash, chunk_size
-        self.search, self.recall_target = search, recall_target
+        self.search, self.recall_target, self.discount = search, recall_target, discount
         self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
         self.cells = cell_index(bins) if search == "exact" and squash != "none" else None
         self.space = Simplex(bins.shape[0])
@@ -91,10 +98,17 @@ class Occupancy(AbstractFixedDescriptor):
     def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:
         """Occupancy histograms, one row per policy, each summing to 1."""
         counts = jax.vmap(lambda index, weight: jnp.zeros(self.size).at[index].add(weight))(
-            self.bin_indices(rollout), rollout.mask.astype(self.bins.dtype)
+            self.bin_indices(rollout), self.step_weights(rollout)
         )
         pooled = jnp.sum(counts.reshape(-1, rollout.repeats, self.size), axis=1)
         return pooled / jnp.sum(pooled, axis=1, keepdims=True)
+
+    def step_weights(self, rollout: Rollout) -> Float[Array, "batch time"]:
+        """What each step adds to its bin: 0 after the episode ended, ``discount ** t`` before."""
+        valid = rollout.mask.astype(self.bins.dtype)
+        if self.discount == 1.0:
+            return valid
+        return valid * self.discount ** jnp.arange(valid.shape[1], dtype=valid.dtype)[None, :]
 
 
 def _select(rollout: Rollout, parts: Parts) -> Float[Array, "batch time dim"]:
@@ -138,6 +152,9 @@ class OccupancyConfig(DescriptorConfig):
     chunk_size: PositiveInt = Field(default=1024, description="points per nearest-bin matrix product")
     search: Search = "exact"
     recall_target: RecallTarget = 0.95
+    discount: float = Field(
+        default=1.0, gt=0.0, le=1.0, description="weight gamma^t of step t; 1 counts every step alike"
+    )
 
     @model_validator(mode="after")
     def _enough_samples(self) -> OccupancyConfig:
@@ -158,4 +175,5 @@ class OccupancyConfig(DescriptorConfig):
             chunk_size=self.chunk_size,
             search=self.search,
             recall_target=self.recall_target,
+            discount=self.discount,
         )
