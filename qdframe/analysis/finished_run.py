@@ -6,6 +6,8 @@ experiment itself (its build traced, nothing computed), so no template has to
 be rebuilt by hand. `FinishedRun.replay` rolls an elite out again with the run's
 own scorer, and `write_elite` draws the replayed episode: the arena with its
 path where the task has a floor plan, Brax's HTML viewer where it is a physics task.
+`reevaluate_run` scores every elite many times more and writes the corrected
+metrics of an uncertain task (`REEVALUATION_FILE`), which the report shows.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from ..engine import outputs
 from ..engine.archive_io import load_archive
 from ..engine.assembly import assemble
 from ..engine.plots import plot_arena
+from ..engine.reevaluation import REEVALUATION_FILE, REEVALUATIONS, reevaluate
 from ..envs._brax_task import AbstractBraxTask
 from ..experiment import Experiment
 from ..scorers.rollout import RolloutScorer
@@ -117,6 +120,34 @@ class FinishedRun:
             name = self.experiment.algorithm.name
             raise FinishedRunError(f"{self.directory} is a {name} run, which keeps no archive of elites")
         return self.archive
+
+
+def reevaluate_run(run: FinishedRun, times: int = REEVALUATIONS, *, seed: int = 0) -> dict[str, float]:
+    """Score every elite of ``run`` ``times`` times more, write the corrected metrics, and return them.
+
+    The corrected archive (`qdframe.engine.reevaluation.reevaluate`) holds each
+    elite at its mean fitness and mean descriptor; its ``qd_score``, ``coverage``,
+    ``max_fitness`` and ``mean_fitness`` are written to ``REEVALUATION_FILE``
+    with ``descriptor_spread`` (the elites' mean RMS distance of their descriptors
+    from their mean), ``times`` and ``seed``. The passes draw their keys from
+    ``seed`` and the run's own seed. Only fixed descriptors: a learned one's
+    final state is not among what a run keeps.
+    """
+    archive = run._archive()
+    experiment = run.experiment
+    descriptor = experiment.descriptor.build(run.env, key=experiment.keys()["descriptor"])
+    if descriptor.learned:
+        raise FinishedRunError(
+            f"{run.directory}: the {experiment.descriptor.name} descriptor is learned, and its final "
+            "state is not saved with the archive; only runs of fixed descriptors are re-evaluated"
+        )
+    key = jax.random.fold_in(jax.random.key(seed), experiment.seed)
+    result = reevaluate(run.scorer, descriptor, None, archive, times=times, key=key)
+    metrics = result.corrected.metrics(run.env.fitness_offset)
+    record = {name: float(value) for name, value in metrics.items()}
+    record |= {"descriptor_spread": float(result.descriptor_spread), "times": times, "seed": seed}
+    (run.directory / REEVALUATION_FILE).write_text(json.dumps(record, indent=2) + "\n")
+    return record
 
 
 def _rows(genotypes: Genotypes, start: int, stop: int | None = None) -> Genotypes:

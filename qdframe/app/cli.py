@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shlex
 import sys
@@ -15,6 +16,7 @@ from ..engine.devices import DeviceCountError, expose_cpu_cores
 from ..engine.distributed import DistributedError, initialize, is_writer
 from ..engine.memory import OutOfMemoryError
 from ..engine.outputs import OutputDirectoryError
+from ..engine.reevaluation import REEVALUATION_FILE, REEVALUATIONS
 from ..loggers import MissingPackageError
 from .sources import ConfigError, apply_override, format_validation_error, load_raw, parse_seeds, preset_names
 
@@ -237,6 +239,44 @@ def command_report(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def command_reevaluate(arguments: argparse.Namespace) -> int:
+    """``qdframe reevaluate``: corrected metrics of every finished MAP-Elites run under the directories.
+
+    See `qdframe.analysis.finished_run.reevaluate_run`; a run that already holds them for the
+    same ``--times`` and ``--seed`` is skipped. Exits with 2, saying why, where a run cannot be read.
+    """
+    from ..analysis.finished_run import FinishedRunError, load_run, reevaluate_run
+    from ..analysis.report import ReportError, discover
+
+    if arguments.compile_cache is not None:
+        use_compile_cache(arguments.compile_cache)
+    try:
+        runs = [run for run in discover([Path(d) for d in arguments.directories]) if run.algorithm != "ppo"]
+        for run in runs:
+            done = run.path / REEVALUATION_FILE
+            if done.is_file() and _same_reevaluation(done, arguments.times, arguments.seed):
+                print(f"{run.path}: done before")
+                continue
+            record = reevaluate_run(load_run(run.path), arguments.times, seed=arguments.seed)
+            figures = ", ".join(
+                f"{name} {record[name]:.4g}"
+                for name in ("qd_score", "coverage", "max_fitness", "descriptor_spread")
+            )
+            print(f"{run.path}: corrected {figures}")
+    except (ReportError, FinishedRunError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _same_reevaluation(path: Path, times: int, seed: int) -> bool:
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(record, dict) and (record.get("times"), record.get("seed")) == (times, seed)
+
+
 def method_pair(text: str) -> tuple[str, str]:
     """``--pair``: ``METHOD=BASELINE_METHOD``."""
     method, sep, other = text.partition("=")
@@ -347,6 +387,18 @@ def parser() -> argparse.ArgumentParser:
         help="with --versus, also set METHOD beside the baseline's BASELINE (repeatable)",
     )
     report.set_defaults(handler=command_report)
+    reevaluation = sub.add_parser(
+        "reevaluate", help="score every elite of finished runs many times: corrected metrics of noisy tasks"
+    )
+    reevaluation.add_argument(
+        "directories", nargs="+", metavar="DIR", help="directories searched (recursively) for runs"
+    )
+    reevaluation.add_argument(
+        "--times", type=int, default=REEVALUATIONS, help=f"passes over each archive (default {REEVALUATIONS})"
+    )
+    reevaluation.add_argument("--seed", type=int, default=0, help="seed of the passes' keys (default 0)")
+    _compile_cache_options(reevaluation)
+    reevaluation.set_defaults(handler=command_reevaluate)
     show = sub.add_parser("show", help="replay an elite of a finished run and draw its episode")
     show.add_argument("directory", metavar="DIR", help="the run's output directory")
     show.add_argument(

@@ -1,6 +1,6 @@
 """Archives (the `Archive` protocol)."""
 
-from ._base import IMPROVED, NEW_NICHE, NOT_ADDED, AbstractTessellatedArchive
+from ._base import IMPROVED, NEW_NICHE, NOT_ADDED, AbstractTessellatedArchive, emptied
 from .cvt import CVTArchive, CVTArchiveConfig
 from .grid import GridArchive, GridArchiveConfig
 from .unstructured import UnstructuredArchive, UnstructuredArchiveConfig
@@ -16,4 +16,5 @@ __all__ = [
     "GridArchiveConfig",
     "UnstructuredArchive",
     "UnstructuredArchiveConfig",
+    "emptied",
 ]

@@ -41,6 +41,7 @@ from .tables import (
     Cell,
     Table,
     best_table,
+    corrected_table,
     key_figures,
     key_figures_table,
     mann_whitney,
@@ -69,6 +70,7 @@ __all__ = [
     "Table",
     "Task",
     "best_table",
+    "corrected_table",
     "build_tasks",
     "discover",
     "finished",
@@ -122,6 +124,8 @@ def write_report(
         key_figures_table(study, reference),
         mann_whitney_table(study),
     ]
+    if any(run.corrected is not None for run in study.runs):
+        results.append(corrected_table(study))
     if baseline is not None:
         shared = [(method, method) for method in study.methods if method in baseline.methods]
         results.append(versus_table(study, baseline, [*shared, *(p for p in pairs if p not in shared)]))

@@ -16,6 +16,7 @@ import numpy as np
 
 from ...core.config import EnvConfig
 from ...core.registry import lookup
+from ...engine.reevaluation import REEVALUATION_FILE
 from .paper import PAPER_DESCRIPTORS, PAPER_METHODS, PAPER_TASKS
 
 SEED_DIRECTORY = re.compile(r"seed\d+")
@@ -38,6 +39,8 @@ class Run:
     descriptor: str | None
     env: dict[str, Any] = field(repr=False)
     metrics: dict[str, np.ndarray] = field(repr=False)
+    corrected: dict[str, float] | None = field(default=None, repr=False)
+    """Its re-evaluated elites' corrected metrics (`REEVALUATION_FILE`), if ``qdframe reevaluate`` ran."""
 
     @property
     def best_fitness(self) -> float:
@@ -135,7 +138,25 @@ def read_run(directory: Path) -> Run:
         descriptor=None if algorithm == "ppo" else config.get("descriptor", {}).get("name"),
         env=env,
         metrics=read_metrics(directory / "metrics.csv"),
+        corrected=_corrected(directory / REEVALUATION_FILE),
     )
+
+
+def _corrected(path: Path) -> dict[str, float] | None:
+    """The corrected metrics in ``path``, or ``None`` where the run was not re-evaluated."""
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+        return {name: float(record[name]) for name in CORRECTED}
+    except (ValueError, KeyError, TypeError) as error:
+        raise ReportError(
+            f"{path} holds no corrected metrics ({error!r}): run qdframe reevaluate again"
+        ) from None
+
+
+CORRECTED = ("max_fitness", "mean_fitness", "qd_score", "coverage", "descriptor_spread", "times")
+"""What a run's `REEVALUATION_FILE` holds: the corrected archive's metrics, the spread, the passes."""
 
 
 RESULT_FILES = ("archive.npz", "policy.npz")
@@ -252,6 +273,13 @@ class Study:
     def solved(self, run: Run) -> bool:
         """Whether ``run``'s best fitness reached its task's solved threshold."""
         return run.best_fitness >= self.tasks[run.task].solved_threshold
+
+    def solved_corrected(self, run: Run) -> bool | None:
+        """Whether ``run``'s corrected best fitness (its elites' mean over re-evaluations) reached the
+        threshold; ``None`` for a run not re-evaluated."""
+        if run.corrected is None:
+            return None
+        return run.corrected["max_fitness"] >= self.tasks[run.task].solved_threshold
 
     def first_solved(self, run: Run) -> float:
         """The first logged generation at which ``run``'s best fitness reached the threshold; NaN if none."""

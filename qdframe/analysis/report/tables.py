@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from scipy.stats import mannwhitneyu
@@ -188,6 +188,68 @@ def key_figures_table(study: Study, paper: Mapping[str, Any] | None = None) -> T
         note="Means over runs of the last row: top score `max_fitness`, s/gen `seconds` / `generation`, "
         "QD score `qd_score`, mean score `mean_fitness`, coverage 100 x `coverage`; n/a where the runs "
         "have no value (PPO has no archive).",
+    )
+
+
+def corrected_table(study: Study) -> Table:
+    """Per task and method, the ordinary figures beside the corrected ones of its re-evaluated runs.
+
+    Only runs that ``qdframe reevaluate`` went over count (``runs``); solved counts
+    use the corrected best fitness. Means over those runs.
+    """
+    columns = (
+        "task",
+        "method",
+        "runs",
+        "solved",
+        "solved (corrected)",
+        "max fitness",
+        "max fitness (corrected)",
+        "QD score",
+        "QD score (corrected)",
+        "coverage %",
+        "coverage % (corrected)",
+        "descriptor spread",
+    )
+    rows = []
+    for name in study.tasks:
+        for method in study.methods_of(name):
+            runs = [run for run in study.runs_of(method, name) if run.corrected is not None]
+            if not runs:
+                continue
+            corrected = [cast(dict, run.corrected) for run in runs]
+
+            def mean(values: Sequence[float]) -> float:
+                return float(np.mean(values))
+
+            rows.append(
+                (
+                    name,
+                    method,
+                    len(runs),
+                    f"{sum(study.solved(run) for run in runs)}/{len(runs)}",
+                    f"{sum(bool(study.solved_corrected(run)) for run in runs)}/{len(runs)}",
+                    mean([run.best_fitness for run in runs]),
+                    mean([c["max_fitness"] for c in corrected]),
+                    mean([run.final("qd_score") for run in runs]),
+                    mean([c["qd_score"] for c in corrected]),
+                    mean([100 * run.final("coverage") for run in runs]),
+                    mean([100 * c["coverage"] for c in corrected]),
+                    mean([c["descriptor_spread"] for c in corrected]),
+                )
+            )
+    times = sorted({int(run.corrected["times"]) for run in study.runs if run.corrected is not None})
+    return Table(
+        "corrected",
+        "Corrected metrics: every final elite re-evaluated",
+        columns,
+        tuple(rows),
+        {"descriptor spread": ".3f"},
+        f"Each run's final elites were scored {' or '.join(map(str, times)) or 'N'} times more "
+        "(`qdframe reevaluate`) and put, at their mean fitness and mean descriptor, into an empty copy "
+        "of the archive (Flageat et al. 2022): the corrected columns are that archive's, beside the "
+        "run's own last row. Descriptor spread: the elites' mean root-mean-square distance of their "
+        "re-evaluated descriptors from their mean. Means over the re-evaluated runs.",
     )
 
 
