@@ -138,14 +138,23 @@ def test_the_study_command_runs_a_shard(tmp_path, capsys):
 
 
 def test_the_shipped_studies_plan_without_error():
-    studies = sorted((Path(__file__).resolve().parents[1] / "studies").glob("*.yaml"))
-    assert [path.stem for path in studies] == ["paper", "pointmaze-authors", "pointmaze-cpu"]
-    paper = plan(StudySpec.from_file(studies[0]))
+    folder = Path(__file__).resolve().parents[1] / "studies"
+    studies = {path.stem: path for path in sorted(folder.glob("*.yaml"))}
+    assert list(studies) == ["noisy-pointmaze", "paper", "pointmaze-authors", "pointmaze-cpu"]
+    paper = plan(StudySpec.from_file(studies["paper"]))
     assert len(paper) == 25 and sum(len(group.seeds) for group in paper) == 250
-    cpu = plan(StudySpec.from_file(studies[2]))
+    cpu = plan(StudySpec.from_file(studies["pointmaze-cpu"]))
     assert {group.task for group in cpu} == {"point-maze"}
     assert {group.experiment.generations for group in cpu} == {1800}
-    authors = {group.method: group for group in plan(StudySpec.from_file(studies[1]))}
+    noisy = {
+        group.method: group.experiment for group in plan(StudySpec.from_file(studies["noisy-pointmaze"]))
+    }
+    for method in ("occupancy", "custom"):
+        one, four, episodes = (noisy[f"{method}-{k}"] for k in ("k1", "k4", "k4-episodes"))
+        assert {one.scorer.action_noise, four.scorer.action_noise, episodes.scorer.action_noise} == {0.1}
+        assert (one.scorer.repeats, four.scorer.repeats, episodes.scorer.repeats) == (1, 4, 4)
+        assert one.generations == four.generations == 4 * episodes.generations  # one budget of episodes
+    authors = {group.method: group for group in plan(StudySpec.from_file(studies["pointmaze-authors"]))}
     for method in ("occupancy", "custom", "snapshots", "aurora", "random"):
         group = authors[method]
         assert group.seeds == tuple(range(10)) and group.experiment.generations == 2000

@@ -129,9 +129,11 @@ def reevaluate_run(run: FinishedRun, times: int = REEVALUATIONS, *, seed: int = 
     elite at its mean fitness and mean descriptor; its ``qd_score``, ``coverage``,
     ``max_fitness`` and ``mean_fitness`` are written to ``REEVALUATION_FILE``
     with ``descriptor_spread`` (the elites' mean RMS distance of their descriptors
-    from their mean), ``times`` and ``seed``. The passes draw their keys from
-    ``seed`` and the run's own seed. Only fixed descriptors: a learned one's
-    final state is not among what a run keeps.
+    from their mean), ``times`` and ``seed``. Each pass rolls every elite out
+    once, also where the run pooled ``repeats`` rollouts per policy, so that
+    runs of any ``repeats`` are corrected from the same episodes per elite. The
+    passes draw their keys from ``seed`` and the run's own seed. Only fixed
+    descriptors: a learned one's final state is not among what a run keeps.
     """
     archive = run._archive()
     experiment = run.experiment
@@ -141,8 +143,12 @@ def reevaluate_run(run: FinishedRun, times: int = REEVALUATIONS, *, seed: int = 
             f"{run.directory}: the {experiment.descriptor.name} descriptor is learned, and its final "
             "state is not saved with the archive; only runs of fixed descriptors are re-evaluated"
         )
+    scoring = experiment.scorer
+    if "repeats" in type(scoring).model_fields:  # one episode per pass, whatever the run pooled
+        scoring = scoring.model_copy(update={"repeats": 1})
+    scorer = scoring.build(run.env, key=experiment.keys()["start"])
     key = jax.random.fold_in(jax.random.key(seed), experiment.seed)
-    result = reevaluate(run.scorer, descriptor, None, archive, times=times, key=key)
+    result = reevaluate(scorer, descriptor, None, archive, times=times, key=key)
     metrics = result.corrected.metrics(run.env.fitness_offset)
     record = {name: float(value) for name, value in metrics.items()}
     record |= {"descriptor_spread": float(result.descriptor_spread), "times": times, "seed": seed}
