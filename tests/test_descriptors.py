@@ -13,7 +13,7 @@ from hypothesis.extra.numpy import arrays
 from pydantic import ValidationError
 
 from qdframe.core.cvt import nearest_centroid
-from qdframe.core.spaces import Box, Simplex
+from qdframe.core.spaces import Box
 from qdframe.descriptors.foot_contact import FootContact, FootContactConfig
 from qdframe.descriptors.last_position import LastPosition
 from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
@@ -74,7 +74,8 @@ def test_occupancy_parts_choose_the_binned_dimensions_and_their_bounds(parts, di
     config = OccupancyConfig(bins=8, samples=500, parts=parts)
     descriptor = config.build(ThreeActions(**POINT_MAZE), key=KEY)
     assert descriptor.bins.shape == (8, dim)
-    assert descriptor.space == Simplex(8) and descriptor.size == 8
+    assert descriptor.space.size == 8 and descriptor.size == 8
+    np.testing.assert_array_equal(descriptor.space.bin_positions(descriptor="occupancy"), descriptor.bins)
     low = {"state": [-1, -1], "action": [-1, -2, -np.inf], "state-action": [-1, -1, -1, -2, -np.inf]}[parts]
     np.testing.assert_array_equal(descriptor.bounds[0], low)
     np.testing.assert_array_equal(descriptor.bounds[1], -np.asarray(low))

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from ..engine.assembly import ComponentBuildError
 from ..engine.checkpoint import ResumeError
 from ..engine.devices import DeviceCountError, expose_cpu_cores
 from ..engine.distributed import DistributedError, initialize, is_writer
@@ -21,6 +22,7 @@ from ..loggers import MissingPackageError
 from .sources import ConfigError, apply_override, format_validation_error, load_raw, parse_seeds, preset_names
 
 RUN_ERRORS = (
+    ComponentBuildError,
     OutputDirectoryError,
     MissingPackageError,
     DeviceCountError,

@@ -5,12 +5,14 @@ from __future__ import annotations
 from typing import Literal
 
 import equinox as eqx
+import jax
 from jaxtyping import Array, Float, Int, PyTree
 from pydantic import Field, PositiveInt, model_validator
 
 from ..core.config import ArchiveConfig
 from ..core.cvt import RecallTarget, Search, dirichlet_centroids, kmeans_centroids, nearest_centroid
 from ..core.protocols import Descriptor
+from ..core.transport import SlicedWasserstein, nearest_l1
 from ..core.types import Descriptors, Genotypes, Key
 from ._base import AbstractTessellatedArchive, empty_storage
 
@@ -20,7 +22,9 @@ class CVTArchive(AbstractTessellatedArchive):
 
     ``genotype_example`` is one unbatched genotype and ``extras_example`` one
     elite's extras (``None``: nothing stored beside the genotypes); ``search``
-    and ``recall_target`` choose `nearest_centroid`'s search.
+    and ``recall_target`` choose `nearest_centroid`'s search. With a
+    ``transport`` (histogram descriptors), "nearest" is in its sliced earth
+    mover's distance instead of the Euclidean one, searched exactly.
     """
 
     centroids: Float[Array, "niche descriptor"]
@@ -30,6 +34,7 @@ class CVTArchive(AbstractTessellatedArchive):
     extras: PyTree
     search: Search = eqx.field(static=True)
     recall_target: float = eqx.field(static=True)
+    transport: SlicedWasserstein | None
 
     def __init__(
         self,
@@ -39,17 +44,28 @@ class CVTArchive(AbstractTessellatedArchive):
         *,
         search: Search,
         recall_target: float,
+        transport: SlicedWasserstein | None = None,
     ):
         self.centroids, self.search, self.recall_target = centroids, search, recall_target
+        self.transport = transport
         self.fitness, self.descriptors, self.genotypes, self.extras = empty_storage(
             centroids.shape[0], centroids.shape[1], genotype_example, extras_example
         )
 
     def niche_of(self, descriptors: Descriptors) -> Int[Array, " batch"]:
         """The nearest centroid of each descriptor."""
+        if self.transport is not None:
+            embed = self.transport.embed
+            return nearest_l1(embed(descriptors), embed(self.centroids), chunk_size=TRANSPORT_CHUNK)
         return nearest_centroid(
             descriptors, self.centroids, search=self.search, recall_target=self.recall_target
         )
+
+
+TRANSPORT_CHUNK = 16
+"""Descriptors whose embedding's L1 distances to every centroid are computed at once."""
+
+Distance = Literal["euclidean", "sliced-wasserstein"]
 
 
 Generator = Literal["auto", "kmeans", "dirichlet"]
@@ -64,6 +80,10 @@ class CVTArchiveConfig(ArchiveConfig):
     ``auto``: what the descriptor's space draws (`AbstractSpace.cvt_centroids`:
     ``dirichlet`` on the simplex, ``kmeans`` in a box). ``search`` and
     ``recall_target`` are `nearest_centroid`'s (k-means itself stays exact).
+    ``distance: sliced-wasserstein`` finds a histogram's niche by the earth
+    mover's distance over the descriptor's bins instead (`SlicedWasserstein`
+    along ``directions`` random directions); it needs a descriptor whose bins
+    have positions (``occupancy``).
     """
 
     name: Literal["cvt"] = "cvt"
@@ -73,6 +93,8 @@ class CVTArchiveConfig(ArchiveConfig):
     alpha: float = Field(default=1.0, gt=0.0)
     search: Search = "exact"
     recall_target: RecallTarget = 0.95
+    distance: Distance = "euclidean"
+    directions: PositiveInt = Field(default=8, description="projections of the sliced-wasserstein distance")
 
     @model_validator(mode="after")
     def _enough_samples(self) -> CVTArchiveConfig:
@@ -96,6 +118,15 @@ class CVTArchiveConfig(ArchiveConfig):
         else:
             lower, upper = space.bounding_box(descriptor=name)
             centroids = kmeans_centroids(self.centroids, lower, upper, key=key, samples=self.samples)
+        transport = None
+        if self.distance == "sliced-wasserstein":
+            bins = space.bin_positions(descriptor=name)
+            transport = SlicedWasserstein(bins, self.directions, key=jax.random.fold_in(key, 1))
         return CVTArchive(
-            centroids, genotype_example, extras_example, search=self.search, recall_target=self.recall_target
+            centroids,
+            genotype_example,
+            extras_example,
+            search=self.search,
+            recall_target=self.recall_target,
+            transport=transport,
         )

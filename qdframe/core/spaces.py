@@ -47,6 +47,16 @@ class AbstractSpace(eqx.Module):
     def grid_bounds(self, *, descriptor: str) -> BoxBounds:
         """``(lower, upper)`` of a grid whose cells tile the space (and nothing outside it)."""
 
+    def bin_positions(self, *, descriptor: str) -> Float[Array, "descriptor dim"]:
+        """Where each coordinate's bin lies, for distances that move mass between bins.
+
+        Only histograms over positioned bins have them (`Simplex` with ``support``).
+        """
+        raise ValueError(
+            f"the {descriptor} descriptor is not a histogram over positioned bins, so an earth mover's "
+            "distance has no ground metric; use distance 'euclidean'"
+        )
+
 
 class Box(AbstractSpace):
     """Each coordinate ``i`` between ``lower[i]`` and ``upper[i]``."""
@@ -74,9 +84,15 @@ class Box(AbstractSpace):
 
 
 class Simplex(AbstractSpace):
-    """The probability simplex: ``size`` non-negative coordinates that sum to 1."""
+    """The probability simplex: ``size`` non-negative coordinates that sum to 1.
+
+    ``support``, where given, places coordinate ``i``'s bin at ``support[i]``
+    (an occupancy measure's bin centroids): the ground metric of earth mover's
+    distances (`qdframe.core.transport`).
+    """
 
     size: int = eqx.field(static=True)
+    support: Float[Array, "descriptor dim"] | None = None
 
     def bounding_box(self, *, descriptor: str) -> BoxBounds:
         """The unit cube ``[0, 1]^size``."""
@@ -91,6 +107,12 @@ class Simplex(AbstractSpace):
     def grid_bounds(self, *, descriptor: str) -> BoxBounds:
         """Refused: a grid's cells would mostly lie off the simplex."""
         raise ValueError(f"a grid cannot tessellate the simplex of the {descriptor} descriptor; use 'cvt'")
+
+    def bin_positions(self, *, descriptor: str) -> Float[Array, "descriptor dim"]:
+        """``support``; refused where the histogram's bins have no positions."""
+        if self.support is None:
+            return super().bin_positions(descriptor=descriptor)
+        return self.support
 
 
 class Unbounded(AbstractSpace):

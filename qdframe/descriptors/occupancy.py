@@ -77,7 +77,7 @@ class Occupancy(AbstractFixedDescriptor):
         self.search, self.recall_target, self.discount = search, recall_target, discount
         self.bounds = (jnp.asarray(bounds[0]), jnp.asarray(bounds[1]))
         self.cells = cell_index(bins) if search == "exact" and squash != "none" else None
-        self.space = Simplex(bins.shape[0])
+        self.space = Simplex(bins.shape[0], support=bins)
 
     def to_cube(self, points: Float[Array, "points dim"]) -> Float[Array, "points dim"]:
         """Points in the bins' cube [-1, 1]^dim, as ``squash`` says (`to_cube`)."""

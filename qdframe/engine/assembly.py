@@ -79,9 +79,13 @@ def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotyp
     return jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), features)
 
 
+class ComponentBuildError(ValueError):
+    """A component that refused what it was built with (a grid over the simplex), named by its field."""
+
+
 def _build(field: str, make: Any) -> Any:
     """Run a component's build, prefixing a failure with the field it came from."""
     try:
         return make()
     except ValueError as error:
-        raise ValueError(f"{field}: {error}") from error
+        raise ComponentBuildError(f"{field}: {error}") from error
