@@ -12,11 +12,11 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from pydantic import ValidationError
 
-from qdframe.core.cvt import nearest_centroid
+from qdframe.core.cvt import fitted_centroids, nearest_centroid
 from qdframe.core.spaces import Box
 from qdframe.descriptors.foot_contact import FootContact, FootContactConfig
 from qdframe.descriptors.last_position import LastPosition
-from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
+from qdframe.descriptors.occupancy import FittedOccupancy, Occupancy, OccupancyConfig
 from qdframe.descriptors.random import RandomNiche
 from qdframe.descriptors.snapshots import Snapshots, SnapshotsConfig
 from qdframe.envs.point_maze import PointMaze, PointMazeConfig
@@ -316,3 +316,37 @@ def test_random_niche_ignores_behaviour_and_is_uniform():
     # a policy's niche comes from its own key, whatever is drawn beside it
     alone = RandomNiche(k=2)(None, rollout, keys=jax.random.split(KEY, 4000)[7:8])
     np.testing.assert_array_equal(alone[0], values[7])
+
+
+def test_fitted_centroids_follow_the_weighted_points_only():
+    near = jax.random.normal(jax.random.key(1), (200, 2)) * 0.05 + jnp.array([0.5, 0.5])[None, :]
+    far = jax.random.normal(jax.random.key(2), (200, 2)) * 0.05 - jnp.array([0.5, 0.5])[None, :]
+    points = jnp.concatenate([near, far])
+    weights = jnp.concatenate([jnp.ones(200), jnp.zeros(200)])
+    centroids = fitted_centroids(points, weights, 5, key=KEY)
+    assert float(jnp.min(centroids)) > 0.2  # all five among the weighted points
+    [mean] = fitted_centroids(points, weights * 2.0, 1, key=KEY)
+    np.testing.assert_allclose(mean, jnp.mean(near, axis=0), rtol=1e-5)
+
+
+def test_the_first_population_prior_fits_bins_where_pairs_fall_and_describes_stored_pairs_alike():
+    env = PointMaze(episode_length=30)
+    descriptor = OccupancyConfig(bins=12, samples=500, prior="first-population").build(env, key=KEY)
+    assert isinstance(descriptor, FittedOccupancy) and descriptor.learned
+    observations = np.asarray(jax.random.uniform(jax.random.key(3), (6, 30, 2), minval=0.0, maxval=0.5))
+    actions = np.asarray(jax.random.uniform(jax.random.key(4), (6, 30, 2), minval=-0.2, maxval=0.2))
+    rollout = make_rollout(observations, actions, prefix_mask([30, 20, 30, 10, 30, 25], 30), repeats=2)
+    features = descriptor.features(rollout)
+    assert features["points"].shape == (3, 60, 4) and features["weights"].shape == (3, 60)
+    bins = descriptor.init(features, key=KEY)
+    cube = np.asarray(
+        descriptor.occupancy.to_cube(jnp.concatenate([observations, actions], -1).reshape(-1, 4))
+    )
+    assert (np.asarray(bins) >= cube.min(axis=0) - 1e-6).all() and (
+        np.asarray(bins) <= cube.max(axis=0) + 1e-6
+    ).all()
+    described = describe(descriptor, rollout, state=bins)
+    np.testing.assert_allclose(jnp.sum(described, axis=1), 1.0, rtol=1e-6)
+    np.testing.assert_allclose(described, describe(descriptor.occupancy.with_bins(bins), rollout), rtol=1e-6)
+    np.testing.assert_allclose(descriptor.describe(bins, features), described, rtol=1e-6)
+    assert descriptor.space.support is None  # no bin positions for an earth mover's archive

@@ -224,16 +224,42 @@ def kmeans_centroids(
     return _lloyd(points, points[:n_centroids], iterations)
 
 
+def fitted_centroids(
+    points: Float[Array, "points dim"],
+    weights: Float[Array, " points"],
+    n_centroids: int,
+    *,
+    key: Key,
+    iterations: int = 30,
+) -> Float[Array, "centroids dim"]:
+    """A CVT fitted to where ``points`` lie: Lloyd's k-means over them, each counted ``weights`` times.
+
+    Starts from ``n_centroids`` distinct points drawn in proportion to their
+    weights (points of weight 0, such as steps after an episode ended, are drawn
+    only where fewer than ``n_centroids`` weigh more), then alternates
+    assignment and weighted means as `kmeans_centroids` does.
+    """
+    start = jax.random.choice(
+        key, points.shape[0], (n_centroids,), replace=False, p=weights / jnp.sum(weights)
+    )
+    return _lloyd(points, points[start], iterations, weights)
+
+
 def _lloyd(
-    points: Float[Array, "samples dim"], start: Float[Array, "centroids dim"], iterations: int
+    points: Float[Array, "samples dim"],
+    start: Float[Array, "centroids dim"],
+    iterations: int,
+    weights: Float[Array, " samples"] | None = None,
 ) -> Float[Array, "centroids dim"]:
     n = start.shape[0]
+    weighted = points if weights is None else points * weights[:, None]
+    counted = jnp.ones(points.shape[0]) if weights is None else weights
 
     def update(_, centroids):
         assignment = nearest_centroid(points, centroids)
-        sums = jax.ops.segment_sum(points, assignment, num_segments=n)
-        counts = jax.ops.segment_sum(jnp.ones(points.shape[0]), assignment, num_segments=n)
-        return jnp.where(counts[:, None] > 0, sums / jnp.maximum(counts, 1.0)[:, None], centroids)
+        sums = jax.ops.segment_sum(weighted, assignment, num_segments=n)
+        counts = jax.ops.segment_sum(counted, assignment, num_segments=n)
+        return jnp.where(counts[:, None] > 0, sums / jnp.where(counts > 0, counts, 1.0)[:, None], centroids)
 
     return jax.lax.fori_loop(0, iterations, update, start)
 

@@ -12,23 +12,32 @@ being packed into [-0.76, 0.76].
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Bool, Float, Int
 from pydantic import Field, PositiveInt, model_validator
 
 from ..core.config import DescriptorConfig
-from ..core.cvt import CellIndex, RecallTarget, Search, cell_index, kmeans_centroids, nearest_centroid
-from ..core.protocols import Env
+from ..core.cvt import (
+    CellIndex,
+    RecallTarget,
+    Search,
+    cell_index,
+    fitted_centroids,
+    kmeans_centroids,
+    nearest_centroid,
+)
+from ..core.protocols import Archive, Env
 from ..core.spaces import Simplex
-from ..core.types import Bounds, Descriptors, Key, Keys, Rollout
+from ..core.types import Bounds, Descriptors, Evaluation, Key, Keys, Rollout
 from ._cube import Squash, checked_bounds, to_cube
 from ._fixed import AbstractFixedDescriptor
 
 Parts = Literal["state-action", "state", "action"]
+Prior = Literal["uniform", "first-population"]
 
 
 class Occupancy(AbstractFixedDescriptor):
@@ -65,7 +74,7 @@ class Occupancy(AbstractFixedDescriptor):
     def __init__(
         self,
         bins: Float[Array, "bins dim"],
-        bounds: Bounds,
+        bounds: Bounds | tuple[Float[Array, " dim"], Float[Array, " dim"]],
         parts: Parts,
         squash: Squash,
         chunk_size: int,
@@ -97,11 +106,23 @@ class Occupancy(AbstractFixedDescriptor):
 
     def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:
         """Occupancy histograms, one row per policy, each summing to 1."""
-        counts = jax.vmap(lambda index, weight: jnp.zeros(self.size).at[index].add(weight))(
-            self.bin_indices(rollout), self.step_weights(rollout)
+        index, weights = self.bin_indices(rollout), self.step_weights(rollout)
+        return histograms(
+            index.reshape(rollout.policies, -1), weights.reshape(rollout.policies, -1), self.size
         )
-        pooled = jnp.sum(counts.reshape(-1, rollout.repeats, self.size), axis=1)
-        return pooled / jnp.sum(pooled, axis=1, keepdims=True)
+
+    def with_bins(self, bins: Float[Array, "bins dim"]) -> Occupancy:
+        """The same descriptor over other ``bins`` (traced ones are searched without a cell index)."""
+        return Occupancy(
+            bins,
+            self.bounds,
+            parts=self.parts,
+            squash=self.squash,
+            chunk_size=self.chunk_size,
+            search=self.search,
+            recall_target=self.recall_target,
+            discount=self.discount,
+        )
 
     def step_weights(self, rollout: Rollout) -> Float[Array, "batch time"]:
         """What each step adds to its bin: 0 after the episode ended, ``discount ** t`` before."""
@@ -109,6 +130,88 @@ class Occupancy(AbstractFixedDescriptor):
         if self.discount == 1.0:
             return valid
         return valid * self.discount ** jnp.arange(valid.shape[1], dtype=valid.dtype)[None, :]
+
+
+class FittedOccupancy(eqx.Module):
+    """`Occupancy` over bins fitted to the first population's pairs: a prior of where pairs fall.
+
+    Uniform bins spend most of their resolution where no policy goes; these
+    are Lloyd's k-means over the (cube-mapped) state-action pairs of the first
+    population's rollouts, so they are dense where random policies go and the
+    few far bins take the rest. They are the learned state, fitted once in
+    ``init`` and never updated (so the archive is never re-described); each
+    elite keeps its pairs (``features``) all the same, as the protocol asks of
+    a learned descriptor. ``occupancy`` holds the binning rules (its uniform
+    bins start nothing; only their number counts). Its space has no bin
+    positions, since they are only known once fitted: an earth mover's archive
+    refuses it.
+    """
+
+    occupancy: Occupancy
+    space: Simplex
+    learned: ClassVar[bool] = True
+
+    def __init__(self, occupancy: Occupancy):
+        self.occupancy, self.space = occupancy, Simplex(occupancy.size)
+
+    @property
+    def size(self) -> int:
+        """Number of bins."""
+        return self.space.size
+
+    def features(self, rollout: Rollout) -> dict[str, Array]:
+        """Each policy's cube-mapped pairs over all its repeats (``points``) and their step ``weights``."""
+        points = _select(rollout, self.occupancy.parts)
+        cube = self.occupancy.to_cube(points.reshape(-1, points.shape[-1]))
+        weights = self.occupancy.step_weights(rollout)
+        return {
+            "points": cube.reshape(rollout.policies, -1, cube.shape[-1]),
+            "weights": weights.reshape(rollout.policies, -1),
+        }
+
+    def init(self, features: dict[str, Array], *, key: Key) -> Float[Array, "bins dim"]:
+        """The bins: k-means over every valid pair of the first population, weighed by step."""
+        points, weights = features["points"], features["weights"]
+        flat = points.reshape(-1, points.shape[-1])
+        return fitted_centroids(flat, weights.reshape(-1), self.size, key=key)
+
+    def __call__(self, state: Float[Array, "bins dim"], rollout: Rollout, *, keys: Keys) -> Descriptors:
+        """`Occupancy`'s histograms over the fitted bins."""
+        return self.occupancy.with_bins(state)(None, rollout, keys=keys)
+
+    def describe(self, state: Float[Array, "bins dim"], features: dict[str, Array]) -> Descriptors:
+        """Histograms of stored pairs over the fitted bins."""
+        points, weights = features["points"], features["weights"]
+        occupancy = self.occupancy.with_bins(state)
+        flat = points.reshape(-1, points.shape[-1])
+        index = nearest_centroid(
+            flat,
+            state,
+            chunk_size=occupancy.chunk_size,
+            search=occupancy.search,
+            recall_target=occupancy.recall_target,
+        )
+        return histograms(index.reshape(weights.shape), weights, self.size)
+
+    def update(
+        self,
+        state: Float[Array, "bins dim"],
+        archive: Archive,
+        evaluation: Evaluation,
+        *,
+        generation: Int[Array, ""],
+        key: Key,
+    ) -> tuple[Float[Array, "bins dim"], Bool[Array, ""]]:
+        """The bins stay as fitted: never a change."""
+        return state, jnp.zeros((), bool)
+
+
+def histograms(
+    index: Int[Array, "policies steps"], weights: Float[Array, "policies steps"], size: int
+) -> Descriptors:
+    """Each row's ``weights`` added up per bin ``index`` and normalised: one histogram per policy."""
+    counts = jax.vmap(lambda row, weight: jnp.zeros(size, weights.dtype).at[row].add(weight))(index, weights)
+    return counts / jnp.sum(counts, axis=1, keepdims=True)
 
 
 def _select(rollout: Rollout, parts: Parts) -> Float[Array, "batch time dim"]:
@@ -155,6 +258,10 @@ class OccupancyConfig(DescriptorConfig):
     discount: float = Field(
         default=1.0, gt=0.0, le=1.0, description="weight gamma^t of step t; 1 counts every step alike"
     )
+    prior: Prior = Field(
+        default="uniform",
+        description="bins spread over the cube (the paper's) or fitted to the first population's pairs",
+    )
 
     @model_validator(mode="after")
     def _enough_samples(self) -> OccupancyConfig:
@@ -162,12 +269,13 @@ class OccupancyConfig(DescriptorConfig):
             raise ValueError(f"samples ({self.samples}) must be at least bins ({self.bins})")
         return self
 
-    def build(self, env: Env, *, key: Key) -> Occupancy:
-        """Bins from k-means over uniform samples of the cube [-1, 1]^D of the chosen parts."""
+    def build(self, env: Env, *, key: Key) -> Occupancy | FittedOccupancy:
+        """Bins from k-means over uniform samples of the cube [-1, 1]^D of the chosen parts, or,
+        with ``prior: first-population``, fitted at the run's start (`FittedOccupancy`)."""
         bounds = _bounds(env, self.parts)
         dim = len(bounds[0])
         bins = kmeans_centroids(self.bins, -jnp.ones(dim), jnp.ones(dim), key=key, samples=self.samples)
-        return Occupancy(
+        uniform = Occupancy(
             bins,
             bounds,
             parts=self.parts,
@@ -177,3 +285,4 @@ class OccupancyConfig(DescriptorConfig):
             recall_target=self.recall_target,
             discount=self.discount,
         )
+        return uniform if self.prior == "uniform" else FittedOccupancy(uniform)
