@@ -140,7 +140,22 @@ def test_the_study_command_runs_a_shard(tmp_path, capsys):
 def test_the_shipped_studies_plan_without_error():
     folder = Path(__file__).resolve().parents[1] / "studies"
     studies = {path.stem: path for path in sorted(folder.glob("*.yaml"))}
-    assert list(studies) == ["noisy-pointmaze", "paper", "pointmaze-authors", "pointmaze-cpu"]
+    assert list(studies) == [
+        "bin-prior",
+        "emd-pointmaze",
+        "noisy-pointmaze",
+        "paper",
+        "pointmaze-authors",
+        "pointmaze-cpu",
+    ]
+    emd = {group.method: group.experiment for group in plan(StudySpec.from_file(studies["emd-pointmaze"]))}
+    assert emd["earth-movers"].differs_from(json.loads(emd["euclidean"].model_dump_json())) == [
+        "archive",
+        "output_dir",
+    ]
+    prior = {group.method: group for group in plan(StudySpec.from_file(studies["bin-prior"]))}
+    assert prior["first-population"].experiment.descriptor.prior == "first-population"
+    assert prior["walker-first-population"].seeds == (0, 1, 2)
     paper = plan(StudySpec.from_file(studies["paper"]))
     assert len(paper) == 25 and sum(len(group.seeds) for group in paper) == 250
     cpu = plan(StudySpec.from_file(studies["pointmaze-cpu"]))

@@ -59,8 +59,9 @@ def test_the_sliced_distance_is_zero_on_equal_histograms_symmetric_and_near_the_
     assert float(sliced(p, p)[0]) == 0.0
     assert float(sliced(p, q)[0]) == float(sliced(q, p)[0])
     exact = exact_wasserstein(pair[0], pair[1], support)
-    # benchmarks/earth_movers.py measures the ratio's range; 64 directions in 4 dimensions
-    assert 0.5 * exact - 1e-6 <= float(sliced(p, q)[0]) <= 1.15 * exact + 1e-6
+    # 64 directions in 4 dimensions: benchmarks/earth_movers.py measured ratios of 0.88 to 1.19 on
+    # Point-Maze's histograms, 0.67 to 0.96 on random ones like these
+    assert 0.5 * exact - 1e-6 <= float(sliced(p, q)[0]) <= 1.3 * exact + 1e-6
 
 
 def test_sinkhorn_agrees_with_the_exact_program_on_small_cases():
