@@ -33,6 +33,11 @@ nav:
       - reproducing.md
       - "Results: Point-Maze on a CPU": results/pointmaze-cpu/report.md
       - "Results: Point-Maze as the authors ran it": results/pointmaze-authors/report.md
+  - Beyond the paper:
+      - results/beyond-the-paper.md
+      - "Results: occupancy over K rollouts in a noisy Point-Maze": results/noisy-pointmaze/report.md
+      - "Results: earth mover's niching": results/emd-pointmaze/report.md
+      - "Results: a prior for the bins": results/bin-prior/report.md
   - Reports: reports.md
   - Scaling: scaling.md
   - Benchmarks:
@@ -52,6 +57,7 @@ nav:
       - MAP-Elites loop: api/map-elites.md
       - Experiment, registry & config bases: api/experiment.md
       - CVT utilities: api/cvt.md
+      - Earth mover's distances: api/transport.md
       - Replay buffer: api/replay.md
       - Archive files: api/archive-io.md
       - Finished runs: api/finished-run.md
