@@ -86,6 +86,9 @@ def test_the_command_writes_corrected_metrics_once_and_the_report_sets_them_besi
     assert values["max fitness"] == pytest.approx(table_run.best_fitness)
     threshold = Study.of([table_run]).tasks["point-maze"].solved_threshold
     assert values["solved (corrected)"] == f"{int(record['max_fitness'] >= threshold)}/1"
+    assert main(["report", str(tmp_path / "runs"), "--out", str(tmp_path / "report")]) == 0
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "## Corrected metrics" in report and "Mann-Whitney U tests of the corrected QD score" in report
     (run / REEVALUATION_FILE).write_text("{}")
     assert main(["report", str(tmp_path / "runs"), "--out", str(tmp_path / "report")]) == 2
     assert "holds no corrected metrics" in capsys.readouterr().err

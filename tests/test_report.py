@@ -174,9 +174,10 @@ def test_mann_whitney_is_scipys_on_the_runs_best_fitness(study):
     best["pointmaze-variant"] = [-45, -97]
     pairs = mann_whitney(study)["point-maze"]
     assert len(pairs) == 6
-    for first, second, u, p in pairs:
+    for first, second, runs_a, runs_b, u, p in pairs:
         expected = mannwhitneyu(best[first], best[second], alternative="two-sided")
         assert (u, p) == (pytest.approx(expected.statistic), pytest.approx(expected.pvalue))
+        assert (runs_a, runs_b) == (2, 2)
 
 
 def test_best_fitness_curves_hold_their_last_value_on_a_common_grid(study):

@@ -41,6 +41,7 @@ from .tables import (
     Cell,
     Table,
     best_table,
+    corrected_qd_score,
     corrected_table,
     key_figures,
     key_figures_table,
@@ -70,6 +71,7 @@ __all__ = [
     "Table",
     "Task",
     "best_table",
+    "corrected_qd_score",
     "corrected_table",
     "build_tasks",
     "discover",
@@ -126,6 +128,9 @@ def write_report(
     ]
     if any(run.corrected is not None for run in study.runs):
         results.append(corrected_table(study))
+        results.append(
+            mann_whitney_table(study, corrected_qd_score, "mann_whitney_corrected", "the corrected QD score")
+        )
     if baseline is not None:
         shared = [(method, method) for method in study.methods if method in baseline.methods]
         results.append(versus_table(study, baseline, [*shared, *(p for p in pairs if p not in shared)]))

@@ -73,7 +73,7 @@ def write_figures(study: Study, directory: Path) -> list[tuple[str, str]]:
         if pairs:
             methods = study.methods_of(name)
             matrix = np.full((len(methods), len(methods)), np.nan)
-            for first, second, _, p in pairs:
+            for first, second, _, _, _, p in pairs:
                 i, j = methods.index(first), methods.index(second)
                 matrix[i, j] = matrix[j, i] = p
             p_values[name] = (methods, matrix)

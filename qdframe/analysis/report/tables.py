@@ -4,7 +4,7 @@ Mann-Whitney U tests, the tasks and runs read, and a study beside a baseline stu
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, cast
 
@@ -258,47 +258,65 @@ def _stars(p: float) -> str:
     return "*" * sum(p < level for level in SIGNIFICANCE_LEVELS)
 
 
-def mann_whitney(study: Study) -> dict[str, list[tuple[str, str, float, float]]]:
-    """Per task, every pair of its methods: ``(a, b, U, p)`` of the two-sided Mann-Whitney U test.
+def best_fitness(run: Run) -> float:
+    """A run's best fitness: what the paper's tests compare."""
+    return run.best_fitness
 
-    The samples are the runs' best fitness; ``U`` is the statistic of ``a``'s
-    sample (scipy's ``mannwhitneyu``).
+
+def corrected_qd_score(run: Run) -> float | None:
+    """A re-evaluated run's corrected QD score (``None`` where it was not re-evaluated)."""
+    return None if run.corrected is None else run.corrected["qd_score"]
+
+
+def mann_whitney(
+    study: Study, measure: Callable[[Run], float | None] = best_fitness
+) -> dict[str, list[tuple[str, str, int, int, float, float]]]:
+    """Per task, every pair of its methods: ``(a, b, runs a, runs b, U, p)`` of the two-sided
+    Mann-Whitney U test.
+
+    The samples are each run's ``measure`` (its best fitness unless told; runs
+    it gives ``None`` are left out, and so is a pair with an empty sample);
+    ``U`` is the statistic of ``a``'s sample (scipy's ``mannwhitneyu``).
     """
-    tests: dict[str, list[tuple[str, str, float, float]]] = {}
+    tests: dict[str, list[tuple[str, str, int, int, float, float]]] = {}
     for name in study.tasks:
         methods = study.methods_of(name)
-        best = {method: [run.best_fitness for run in study.runs_of(method, name)] for method in methods}
+        samples = {
+            method: [v for v in map(measure, study.runs_of(method, name)) if v is not None]
+            for method in methods
+        }
         tests[name] = []
         for i, first in enumerate(methods):
             for second in methods[i + 1 :]:
-                result = mannwhitneyu(best[first], best[second], alternative="two-sided")
-                tests[name].append((first, second, float(result.statistic), float(result.pvalue)))
+                a, b = samples[first], samples[second]
+                if not (a and b):
+                    continue
+                result = mannwhitneyu(a, b, alternative="two-sided")
+                tests[name].append(
+                    (first, second, len(a), len(b), float(result.statistic), float(result.pvalue))
+                )
     return tests
 
 
-def mann_whitney_table(study: Study) -> Table:
-    """The pairwise tests of `mann_whitney` with the sample sizes and significance stars."""
+def mann_whitney_table(
+    study: Study,
+    measure: Callable[[Run], float | None] = best_fitness,
+    name: str = "mann_whitney",
+    what: str = "the runs' best fitness",
+) -> Table:
+    """The pairwise tests of `mann_whitney` of ``what`` (``measure``) with sample sizes and stars."""
     rows = tuple(
-        (
-            name,
-            first,
-            second,
-            len(study.runs_of(first, name)),
-            len(study.runs_of(second, name)),
-            u,
-            p,
-            _stars(p),
-        )
-        for name, pairs in mann_whitney(study).items()
-        for first, second, u, p in pairs
+        (task, first, second, runs_a, runs_b, u, p, _stars(p))
+        for task, pairs in mann_whitney(study, measure).items()
+        for first, second, runs_a, runs_b, u, p in pairs
     )
     return Table(
-        "mann_whitney",
-        "Mann-Whitney U tests of the runs' best fitness (two-sided)",
+        name,
+        f"Mann-Whitney U tests of {what} (two-sided)",
         ("task", "method a", "method b", "runs a", "runs b", "U", "p", "significance"),
         rows,
         {"U": ".1f", "p": ".3g"},
-        "Two-sided tests of the runs' best fitness between every two methods of a task; U is method "
+        f"Two-sided tests of {what} between every two methods of a task; U is method "
         "a's statistic; * p < 0.05, ** p < 0.01, *** p < 0.001.",
     )
 
