@@ -62,6 +62,7 @@ def test_a_noisy_task_s_elites_scatter_and_the_corrected_archive_holds_no_more_t
     assert float(many.corrected.metrics(0.0)["mean_fitness"]) < float(archive.metrics(0.0)["mean_fitness"])
 
 
+@pytest.mark.slow
 def test_the_command_writes_corrected_metrics_once_and_the_report_sets_them_beside_the_run_s(
     tmp_path, capsys
 ):
