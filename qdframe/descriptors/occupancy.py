@@ -39,6 +39,9 @@ from ._fixed import AbstractFixedDescriptor
 Parts = Literal["state-action", "state", "action"]
 Prior = Literal["uniform", "first-population"]
 
+BINNING_OPTIONS = ("parts", "squash", "chunk_size", "search", "recall_target", "discount")
+"""The options an `Occupancy` takes beside its bins and bounds, named alike in its config."""
+
 
 class Occupancy(AbstractFixedDescriptor):
     """Normalised visit counts of the ``bins`` centroids, pooled over repeats.
@@ -113,16 +116,7 @@ class Occupancy(AbstractFixedDescriptor):
 
     def with_bins(self, bins: Float[Array, "bins dim"]) -> Occupancy:
         """The same descriptor over other ``bins`` (traced ones are searched without a cell index)."""
-        return Occupancy(
-            bins,
-            self.bounds,
-            parts=self.parts,
-            squash=self.squash,
-            chunk_size=self.chunk_size,
-            search=self.search,
-            recall_target=self.recall_target,
-            discount=self.discount,
-        )
+        return Occupancy(bins, self.bounds, **{name: getattr(self, name) for name in BINNING_OPTIONS})
 
     def step_weights(self, rollout: Rollout) -> Float[Array, "batch time"]:
         """What each step adds to its bin: 0 after the episode ended, ``discount ** t`` before."""
@@ -275,14 +269,5 @@ class OccupancyConfig(DescriptorConfig):
         bounds = _bounds(env, self.parts)
         dim = len(bounds[0])
         bins = kmeans_centroids(self.bins, -jnp.ones(dim), jnp.ones(dim), key=key, samples=self.samples)
-        uniform = Occupancy(
-            bins,
-            bounds,
-            parts=self.parts,
-            squash=self.squash,
-            chunk_size=self.chunk_size,
-            search=self.search,
-            recall_target=self.recall_target,
-            discount=self.discount,
-        )
+        uniform = Occupancy(bins, bounds, **{name: getattr(self, name) for name in BINNING_OPTIONS})
         return uniform if self.prior == "uniform" else FittedOccupancy(uniform)
