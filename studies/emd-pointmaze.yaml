@@ -4,7 +4,7 @@
 # sliced earth mover's distance over the bins (archive.distance: sliced-wasserstein, 4 directions: on this
 # task's histograms it picks the exact nearest centroid as often as 8 directions do, at half the cost;
 # benchmarks/earth_movers.py). 500 generations, seeds 0-9, fixed before the runs (the study first ran at
-# 1000 generations: at 0.25-0.66 s per seed and generation for the earth mover's search on this CPU, its
+# 1000 generations: at about 0.66 s per seed and generation, beside two other studies on this CPU, its
 # ten seeds needed two hours; it was stopped at generation 100, before any result was read, and restarted).
 # Results: docs/results/emd-pointmaze and docs/results/beyond-the-paper.md.
 name: emd-pointmaze
