@@ -55,13 +55,17 @@ DESCRIPTORS = {"pointmaze-occupancy": "occupancy", "pointmaze-custom": "last-pos
 """What the test's QD methods ran; the variant's descriptor (a plugin's) is none of the paper's."""
 
 
-def write_run(directory, seed, columns, rows, *, algorithm="map-elites", descriptor="mean-position"):
+def write_run(
+    directory, seed, columns, rows, *, algorithm="map-elites", descriptor="mean-position", repeats=None
+):
     directory.mkdir(parents=True)
     config = {
         "algorithm": {"name": algorithm},
         "env": {"name": "point-maze", "episode_length": 200},
         "seed": seed,
     } | ({} if algorithm == "ppo" else {"descriptor": {"name": descriptor}})
+    if repeats is not None:
+        config["scorer"] = {"name": "rollout", "repeats": repeats}
     (directory / "config.json").write_text(json.dumps(config))
     with (directory / "metrics.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
@@ -279,6 +283,15 @@ def test_the_command_writes_a_report_and_refuses_a_directory_without_runs(root, 
     (tmp_path / "empty").mkdir()
     assert main(["report", str(tmp_path / "empty"), "--out", str(out)]) == 2
     assert "no finished runs under" in capsys.readouterr().err
+
+
+def test_a_run_of_several_rollouts_per_policy_counts_each_generation_s_episodes_in_its_budget(tmp_path):
+    columns = ("generation", "max_fitness", "seconds")
+    write_run(tmp_path / "four", 0, columns, [(0, -50, 1), (10, -40, 2)], repeats=4)
+    write_run(tmp_path / "one", 0, columns, [(0, -50, 1), (10, -40, 2)])
+    runs = {run.method: run for run in discover([tmp_path])}
+    np.testing.assert_array_equal(runs["four"].budget, [4, 44])
+    np.testing.assert_array_equal(runs["one"].budget, [1, 11])
 
 
 def test_runs_record_their_first_solved_generation_and_coverage(study):

@@ -13,7 +13,7 @@ from .records import Study
 from .tables import mann_whitney
 
 BUDGET_AXIS = "transitions / (batch x episode)"
-"""The x axis of best fitness over the budget: a QD generation's transitions are one unit."""
+"""The x axis of best fitness over the budget: one unit is a batch of episodes (a QD generation at K = 1)."""
 
 
 def on_common_grid(curves: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:

@@ -39,6 +39,8 @@ class Run:
     descriptor: str | None
     env: dict[str, Any] = field(repr=False)
     metrics: dict[str, np.ndarray] = field(repr=False)
+    repeats: int = 1
+    """Rollouts per policy (the scorer's ``repeats``): each generation's episodes, in batches."""
     corrected: dict[str, float] | None = field(default=None, repr=False)
     """Its re-evaluated elites' corrected metrics (`REEVALUATION_FILE`), if ``qdframe reevaluate`` ran."""
 
@@ -52,10 +54,11 @@ class Run:
         """Each row's transitions so far, in units of ``batch_size x episode_length``.
 
         A QD row of generation ``g`` has seen the initial population and ``g``
-        generations, ``g + 1`` units; PPO's ``generation`` already counts them.
+        generations, ``g + 1`` units, times ``repeats`` rollouts per policy;
+        PPO's ``generation`` already counts them.
         """
         generation = self.metrics["generation"]
-        return generation if self.algorithm == "ppo" else generation + 1
+        return generation if self.algorithm == "ppo" else (generation + 1) * self.repeats
 
     @property
     def paper_method(self) -> str | None:
@@ -138,6 +141,7 @@ def read_run(directory: Path) -> Run:
         descriptor=None if algorithm == "ppo" else config.get("descriptor", {}).get("name"),
         env=env,
         metrics=read_metrics(directory / "metrics.csv"),
+        repeats=int(config.get("scorer", {}).get("repeats", 1)),
         corrected=_corrected(directory / REEVALUATION_FILE),
     )
 
