@@ -89,7 +89,7 @@ def primitive_names(function, *arguments) -> set[str]:
 def cvt_archive(centroids, genotype_example, extras_example=None) -> CVTArchive:
     """An empty `CVTArchive` over ``centroids`` with the ``cvt`` config's search."""
     options = defaults(CVTArchiveConfig, "search", "recall_target")
-    return CVTArchive(centroids, genotype_example, extras_example, **options)
+    return CVTArchive(centroids, genotype_example, extras_example, **options, transport=None)
 
 
 def unstructured_archive(capacity, descriptor_size, genotype_example, extras_example=None, **options):

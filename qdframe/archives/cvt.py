@@ -24,7 +24,7 @@ class CVTArchive(AbstractTessellatedArchive):
     elite's extras (``None``: nothing stored beside the genotypes); ``search``
     and ``recall_target`` choose `nearest_centroid`'s search. With a
     ``transport`` (histogram descriptors), "nearest" is in its sliced earth
-    mover's distance instead of the Euclidean one, searched exactly.
+    mover's distance, searched exactly; with ``None``, in the Euclidean one.
     """
 
     centroids: Float[Array, "niche descriptor"]
@@ -44,7 +44,7 @@ class CVTArchive(AbstractTessellatedArchive):
         *,
         search: Search,
         recall_target: float,
-        transport: SlicedWasserstein | None = None,
+        transport: SlicedWasserstein | None,
     ):
         self.centroids, self.search, self.recall_target = centroids, search, recall_target
         self.transport = transport
