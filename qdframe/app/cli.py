@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import sys
@@ -17,7 +16,7 @@ from ..engine.devices import DeviceCountError, expose_cpu_cores
 from ..engine.distributed import DistributedError, initialize, is_writer
 from ..engine.memory import OutOfMemoryError
 from ..engine.outputs import OutputDirectoryError
-from ..engine.reevaluation import REEVALUATION_FILE, REEVALUATIONS
+from ..engine.reevaluation import REEVALUATIONS
 from ..loggers import MissingPackageError
 from .sources import ConfigError, apply_override, format_validation_error, load_raw, parse_seeds, preset_names
 
@@ -255,8 +254,8 @@ def command_reevaluate(arguments: argparse.Namespace) -> int:
     try:
         runs = [run for run in discover([Path(d) for d in arguments.directories]) if run.algorithm != "ppo"]
         for run in runs:
-            done = run.path / REEVALUATION_FILE
-            if done.is_file() and _same_reevaluation(done, arguments.times, arguments.seed):
+            done = run.corrected  # what discover read of the run's reevaluation.json
+            if done is not None and (done["times"], done["seed"]) == (arguments.times, arguments.seed):
                 print(f"{run.path}: done before")
                 continue
             record = reevaluate_run(load_run(run.path), arguments.times, seed=arguments.seed)
@@ -269,14 +268,6 @@ def command_reevaluate(arguments: argparse.Namespace) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     return 0
-
-
-def _same_reevaluation(path: Path, times: int, seed: int) -> bool:
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(record, dict) and (record.get("times"), record.get("seed")) == (times, seed)
 
 
 def method_pair(text: str) -> tuple[str, str]:

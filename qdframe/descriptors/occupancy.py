@@ -95,17 +95,26 @@ class Occupancy(AbstractFixedDescriptor):
         """Points in the bins' cube [-1, 1]^dim, as ``squash`` says (`to_cube`)."""
         return to_cube(points, self.bounds, self.squash)
 
+    def cube_points(self, rollout: Rollout) -> Float[Array, "steps dim"]:
+        """Every step's binned coordinates (``parts``) in the bins' cube, valid or not, rollout by rollout."""
+        points = _select(rollout, self.parts)
+        return self.to_cube(points.reshape(-1, points.shape[-1]))
+
+    def nearest_bins(self, points: Float[Array, "points dim"]) -> Int[Array, " points"]:
+        """The bin of each point of the cube: through the cell index where there is one."""
+        if self.cells is not None:
+            return self.cells.nearest(points, chunk_size=self.chunk_size)
+        return nearest_centroid(
+            points,
+            self.bins,
+            chunk_size=self.chunk_size,
+            search=self.search,
+            recall_target=self.recall_target,
+        )
+
     def bin_indices(self, rollout: Rollout) -> Int[Array, "batch time"]:
         """The bin of every step's pair, valid or not."""
-        points = _select(rollout, self.parts)
-        batch, time, dim = points.shape
-        flat = self.to_cube(points.reshape(batch * time, dim))
-        if self.cells is not None:
-            return self.cells.nearest(flat, chunk_size=self.chunk_size).reshape(batch, time)
-        bins = nearest_centroid(
-            flat, self.bins, chunk_size=self.chunk_size, search=self.search, recall_target=self.recall_target
-        )
-        return bins.reshape(batch, time)
+        return self.nearest_bins(self.cube_points(rollout)).reshape(rollout.mask.shape)
 
     def __call__(self, state: None, rollout: Rollout, *, keys: Keys) -> Descriptors:
         """Occupancy histograms, one row per policy, each summing to 1."""
@@ -155,8 +164,7 @@ class FittedOccupancy(eqx.Module):
 
     def features(self, rollout: Rollout) -> dict[str, Array]:
         """Each policy's cube-mapped pairs over all its repeats (``points``) and their step ``weights``."""
-        points = _select(rollout, self.occupancy.parts)
-        cube = self.occupancy.to_cube(points.reshape(-1, points.shape[-1]))
+        cube = self.occupancy.cube_points(rollout)
         weights = self.occupancy.step_weights(rollout)
         return {
             "points": cube.reshape(rollout.policies, -1, cube.shape[-1]),
@@ -176,15 +184,7 @@ class FittedOccupancy(eqx.Module):
     def describe(self, state: Float[Array, "bins dim"], features: dict[str, Array]) -> Descriptors:
         """Histograms of stored pairs over the fitted bins."""
         points, weights = features["points"], features["weights"]
-        occupancy = self.occupancy.with_bins(state)
-        flat = points.reshape(-1, points.shape[-1])
-        index = nearest_centroid(
-            flat,
-            state,
-            chunk_size=occupancy.chunk_size,
-            search=occupancy.search,
-            recall_target=occupancy.recall_target,
-        )
+        index = self.occupancy.with_bins(state).nearest_bins(points.reshape(-1, points.shape[-1]))
         return histograms(index.reshape(weights.shape), weights, self.size)
 
     def update(

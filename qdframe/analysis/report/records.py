@@ -159,8 +159,9 @@ def _corrected(path: Path) -> dict[str, float] | None:
         ) from None
 
 
-CORRECTED = ("max_fitness", "mean_fitness", "qd_score", "coverage", "descriptor_spread", "times")
-"""What a run's `REEVALUATION_FILE` holds: the corrected archive's metrics, the spread, the passes."""
+CORRECTED = ("max_fitness", "mean_fitness", "qd_score", "coverage", "descriptor_spread", "times", "seed")
+"""What a run's `REEVALUATION_FILE` holds: the corrected archive's metrics, the spread, the passes and
+their seed."""
 
 
 RESULT_FILES = ("archive.npz", "policy.npz")
