@@ -6,14 +6,15 @@ import_mujoco_quietly()  # before anything imports Brax
 
 # ruff: noqa: E402
 from .analysis.finished_run import FinishedRun, load_run
-from .core.protocols import Archive, Descriptor, Emitter, Env, Scorer
+from .core.protocols import Archive, BlackBox, Descriptor, Emitter, Env, Scorer
 from .core.results import RunResult
-from .core.types import Evaluation, Layout, Rollout
+from .core.types import Evaluation, Layout, Measurements, Rollout
 from .engine.map_elites import MAPElites, QDState
 from .experiment import Experiment
 
 __all__ = [
     "Archive",
+    "BlackBox",
     "Descriptor",
     "Emitter",
     "Env",
@@ -22,6 +23,7 @@ __all__ = [
     "FinishedRun",
     "Layout",
     "MAPElites",
+    "Measurements",
     "QDState",
     "Rollout",
     "RunResult",

@@ -134,6 +134,22 @@ class Experiment(BaseModel):
         return self
 
     @model_validator(mode="after")
+    def _components_fit_the_task(self) -> Experiment:
+        """Each component works with the env's kind of task (`EnvConfig.kind`): else name those that do."""
+        kind = type(self.env).kind
+        ignored = type(self.algorithm).unused
+        for field in TASK_FIELDS:
+            config = getattr(self, field)
+            if field in ignored or kind in type(config).tasks:
+                continue
+            fitting = [name for name, known in components(type(config).group).items() if kind in known.tasks]
+            raise ValueError(
+                f"{field}: {config.name} does not work with {kind} tasks such as {self.env.name}; "
+                f"use one of: {', '.join(fitting) or 'none'}"
+            )
+        return self
+
+    @model_validator(mode="after")
     def _the_algorithm_accepts_it(self) -> Experiment:
         self.algorithm.check(self)
         return self
@@ -207,6 +223,9 @@ class Experiment(BaseModel):
             self, seeds, parallel=parallel, progress=progress, resume=resume, overwrite=overwrite
         )
 
+
+TASK_FIELDS = ("algorithm", "scorer", "descriptor", "emitter", "policy")
+"""Experiment fields whose component must fit the env's kind of task (archives and loggers fit any)."""
 
 LOGGING_FIELDS = ("loggers",)
 """Experiment fields that say where a run is logged, not what it computes."""

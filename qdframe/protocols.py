@@ -2,18 +2,22 @@
 
 from .core.protocols import (
     Archive,
+    BlackBox,
     Descriptor,
     Emitter,
     Env,
     Logger,
     Scorer,
+    Task,
 )
 
 __all__ = [
     "Archive",
+    "BlackBox",
     "Descriptor",
     "Emitter",
     "Env",
     "Logger",
     "Scorer",
+    "Task",
 ]

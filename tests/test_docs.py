@@ -13,20 +13,20 @@ import pytest
 
 from qdframe import Experiment
 from qdframe.engine.assembly import features_example
-from qdframe.engine.map_elites import MAPElites
+from qdframe.engine.map_elites import MAPElites, run_compiled
 
 from helpers import unstructured_archive
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def example(name: str) -> types.ModuleType:
-    """The Python block after ``<!-- example: name -->`` in the docs, run as a module."""
-    text = (DOCS / "configuration.md").read_text()
+def example(name: str, page: str = "configuration.md") -> types.ModuleType:
+    """The Python block after ``<!-- example: name -->`` on the docs ``page``, run as a module."""
+    text = (DOCS / page).read_text()
     code = re.search(rf"<!-- example: {name} -->\n```python\n(.*?)```", text, re.S).group(1)
-    module = types.ModuleType(f"docs_example_{name}")
+    module = types.ModuleType(f"docs_example_{name.replace('-', '_')}")
     sys.modules[module.__name__] = module  # equinox and pydantic resolve annotations through it
-    exec(compile(code, f"docs/configuration.md ({name})", "exec"), module.__dict__)
+    exec(compile(code, f"docs/{page} ({name})", "exec"), module.__dict__)
     return module
 
 
@@ -64,3 +64,39 @@ def test_the_stateful_plugin_descriptor_of_the_docs_recentres_and_the_loop_redes
     expected = state.archive.extras["final"] - state.descriptor_state[None, :]
     np.testing.assert_allclose(state.archive.descriptors[filled], expected[filled], rtol=1e-5, atol=1e-6)
     assert jnp.sum(state.archive.filled) > 0
+
+
+SPHERE = {
+    "env": {"name": "sphere", "dimension": 10},
+    "policy": {"name": "vector", "init": "uniform"},
+    "scorer": {"name": "function"},
+    "descriptor": {"name": "measures"},
+    "archive": {"name": "grid", "cells": [20, 20]},
+    "emitter": {"name": "iso-line", "iso_sigma": 0.1, "line_sigma": 0.2},
+    "batch_size": 32,
+}
+
+
+def test_the_numpy_sphere_of_the_docs_is_the_sphere_task():
+    numpy_sphere = example("numpy-sphere", "ask-tell.md").sphere
+    solutions = np.random.default_rng(0).uniform(-7.0, 7.0, (64, 10)).astype(np.float32)
+    fitness, measures = Experiment.model_validate(SPHERE).env.build().evaluate(jnp.asarray(solutions))
+    expected_fitness, expected_measures = numpy_sphere(solutions)
+    np.testing.assert_allclose(fitness, expected_fitness, rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(measures, expected_measures, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.slow
+def test_the_ask_tell_loop_of_the_docs_fills_the_archive_the_compiled_loop_fills():
+    generations = 30
+    experiment = Experiment.model_validate(SPHERE | {"generations": generations})
+    state, history = example("numpy-sphere", "ask-tell.md").run_outside_jax(experiment, generations)
+    assembly = experiment.build()
+    compiled, metrics = run_compiled(assembly.algorithm, assembly.state, generations)
+    np.testing.assert_array_equal(state.archive.filled, compiled.archive.filled)
+    np.testing.assert_allclose(state.archive.fitness, compiled.archive.fitness, rtol=1e-5)
+    np.testing.assert_allclose(state.archive.genotypes, compiled.archive.genotypes, rtol=1e-5, atol=1e-6)
+    for name in ("qd_score", "coverage", "max_fitness"):
+        np.testing.assert_allclose([row[name] for row in history], metrics[name], rtol=1e-5)
+    assert int(state.generation) == int(compiled.generation) == generations
+    assert float(metrics["coverage"][-1]) > float(metrics["coverage"][0])  # the run did fill niches

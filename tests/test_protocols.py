@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from qdframe import Archive, Descriptor, Emitter, Env, Scorer
+from qdframe import Archive, BlackBox, Descriptor, Emitter, Env, Scorer
 from qdframe.core.registry import RegistryError, components, lookup
 from qdframe.core.spaces import AbstractSpace
 from qdframe.core.types import Rollout
@@ -16,13 +16,18 @@ from helpers import occupancy
 
 KEY = jax.random.key(0)
 ENV = lookup("envs", "point-maze")().build()
+SPHERE = lookup("envs", "sphere")(dimension=4).build()
+EPISODIC = sorted(name for name, config in components("envs").items() if config.kind == "episodic")
+BLACK_BOX = sorted(name for name, config in components("envs").items() if config.kind == "black-box")
 
 
 @pytest.mark.parametrize("name", sorted(components("descriptors")))
 def test_descriptors_implement_the_protocol(name):
     options = {"occupancy": {"bins": 8, "samples": 100}}.get(name, {})
+    config = lookup("descriptors", name)
     env = lookup("envs", "walker2d")().build() if name == "foot-contact" else ENV
-    descriptor = lookup("descriptors", name)(**options).build(env, key=KEY)
+    env = env if "episodic" in config.tasks else SPHERE
+    descriptor = config(**options).build(env, key=KEY)
     assert isinstance(descriptor, Descriptor)
     assert descriptor.space.size == descriptor.size
     assert isinstance(descriptor.space, AbstractSpace)
@@ -35,13 +40,14 @@ def test_archives_implement_the_protocol(name):
         "cvt": {"centroids": 8, "samples": 100},
         "grid": {"cells": [3, 3]},
         "unstructured": {"capacity": 8},
+        "threshold": {"niches": {"name": "grid", "cells": [3, 3]}},
     }[name]
     archive = lookup("archives", name)(**options).build(descriptor, {"w": jnp.zeros(2)}, {}, key=KEY)
     assert isinstance(archive, Archive)
     assert not archive.filled.any()
 
 
-@pytest.mark.parametrize("name", sorted(components("envs")))
+@pytest.mark.parametrize("name", EPISODIC)
 def test_envs_implement_the_protocol(name):
     env = lookup("envs", name)().build()
     assert isinstance(env, Env)
@@ -56,9 +62,18 @@ def test_envs_implement_the_protocol(name):
     assert env.action_bounds == ((-1.0,) * env.action_size, (1.0,) * env.action_size)
 
 
-PHYSICS = [
-    pytest.param(name, marks=pytest.mark.brax) for name in sorted(components("envs")) if name != "point-maze"
-]
+@pytest.mark.parametrize("name", BLACK_BOX)
+def test_black_box_tasks_implement_their_protocol_and_nothing_of_an_env(name):
+    task = lookup("envs", name)().build()
+    assert isinstance(task, BlackBox) and not isinstance(task, Env)
+    for low, high in (task.solution_bounds, task.measure_bounds):
+        assert len(low) == len(high) and all(lo < hi for lo, hi in zip(low, high, strict=True))
+    assert len(task.solution_bounds[0]) == task.dimension
+    fitness, measures = task.evaluate(jnp.zeros((3, task.dimension)))
+    assert fitness.shape == (3,) and measures.shape == (3, len(task.measure_bounds[0]))
+
+
+PHYSICS = [pytest.param(name, marks=pytest.mark.brax) for name in EPISODIC if name != "point-maze"]
 
 
 @pytest.mark.parametrize("name", ["point-maze", *PHYSICS])
@@ -90,7 +105,8 @@ def test_scorer_and_emitter_implement_their_protocols():
 
 def test_unknown_names_list_the_known_ones():
     with pytest.raises(
-        RegistryError, match="known: autoencoder, foot-contact, last-position, occupancy, random, snapshots"
+        RegistryError,
+        match="known: autoencoder, foot-contact, last-position, measures, occupancy, random, snapshots",
     ):
         lookup("descriptors", "nope")
     with pytest.raises(RegistryError, match="unknown component group"):

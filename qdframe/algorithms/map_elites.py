@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 from pydantic import Field, PositiveInt
 
-from ..core.config import AlgorithmConfig
-from ..core.protocols import Env
+from ..core.config import AlgorithmConfig, TaskKind
+from ..core.protocols import Task
 from ..core.results import RunResult
 from ..engine.assembly import Assembly, assemble
 from ..engine.devices import check_batch_splits
@@ -26,6 +26,7 @@ class MAPElitesConfig(AlgorithmConfig):
     """
 
     name: Literal["map-elites"] = "map-elites"
+    tasks: ClassVar[tuple[TaskKind, ...]] = ("episodic", "black-box")
     devices: PositiveInt | Literal["all"] = Field(
         default=1, description="devices sharing each generation's batch, or all of them"
     )
@@ -35,7 +36,7 @@ class MAPElitesConfig(AlgorithmConfig):
         if isinstance(self.devices, int):
             check_batch_splits(experiment.batch_size, self.devices)
 
-    def assemble(self, experiment: Experiment, env: Env | None) -> Assembly:
+    def assemble(self, experiment: Experiment, env: Task | None) -> Assembly:
         """The components and initial state of `qdframe.engine.assembly.assemble`."""
         return assemble(experiment, env)
 

@@ -3,6 +3,7 @@
 from ._base import IMPROVED, NEW_NICHE, NOT_ADDED, AbstractTessellatedArchive, emptied
 from .cvt import CVTArchive, CVTArchiveConfig
 from .grid import GridArchive, GridArchiveConfig
+from .threshold import ThresholdArchive, ThresholdArchiveConfig
 from .unstructured import UnstructuredArchive, UnstructuredArchiveConfig
 
 __all__ = [
@@ -14,6 +15,8 @@ __all__ = [
     "CVTArchiveConfig",
     "GridArchive",
     "GridArchiveConfig",
+    "ThresholdArchive",
+    "ThresholdArchiveConfig",
     "UnstructuredArchive",
     "UnstructuredArchiveConfig",
     "emptied",

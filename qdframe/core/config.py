@@ -11,12 +11,12 @@ from __future__ import annotations
 import abc
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeAlias
 
 from jaxtyping import PyTree
 from pydantic import BaseModel, ConfigDict
 
-from .protocols import Archive, Descriptor, Emitter, Env, Logger, Scorer
+from .protocols import Archive, Descriptor, Emitter, Logger, Scorer, Task
 from .types import Genotypes, Key
 
 if TYPE_CHECKING:
@@ -24,22 +24,32 @@ if TYPE_CHECKING:
     from .results import RunResult
 
 
+TaskKind: TypeAlias = Literal["episodic", "black-box"]
+"""An `Env` that is rolled out (``episodic``) or a `BlackBox` function (``black-box``)."""
+
+
 class ComponentConfig(BaseModel):
-    """A component chosen by ``name``, with its own options; unknown keys are refused."""
+    """A component chosen by ``name``, with its own options; unknown keys are refused.
+
+    ``tasks`` says which kinds of task it works with: an experiment that pairs it
+    with another kind is refused at validation, naming the components that fit.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     group: ClassVar[str]
+    tasks: ClassVar[tuple[TaskKind, ...]] = ("episodic",)
     name: str
 
 
 class EnvConfig(ComponentConfig):
-    """Configures a task; registered under ``qdframe.envs``."""
+    """Configures a task; registered under ``qdframe.envs``. ``kind`` says which protocol it builds."""
 
     group: ClassVar[str] = "envs"
+    kind: ClassVar[TaskKind] = "episodic"
 
     @abc.abstractmethod
-    def build(self) -> Env:
-        """Make the task."""
+    def build(self) -> Task:
+        """Make the task: an `Env`, or a `BlackBox` where ``kind`` is ``black-box``."""
 
 
 class PolicyConfig(ComponentConfig):
@@ -48,7 +58,7 @@ class PolicyConfig(ComponentConfig):
     group: ClassVar[str] = "policies"
 
     @abc.abstractmethod
-    def build(self, env: Env) -> Callable[[Key], Genotypes]:
+    def build(self, env: Task) -> Callable[[Key], Genotypes]:
         """A policy factory sized for ``env``'s observations and actions.
 
         Factories that compare equal (an `equinox.Module` of static sizes, say) share one
@@ -62,7 +72,7 @@ class ScorerConfig(ComponentConfig):
     group: ClassVar[str] = "scorers"
 
     @abc.abstractmethod
-    def build(self, env: Env, *, key: Key) -> Scorer:
+    def build(self, env: Task, *, key: Key) -> Scorer:
         """Make the scorer; ``key`` fixes anything drawn once per run (the start state)."""
 
 
@@ -72,7 +82,7 @@ class DescriptorConfig(ComponentConfig):
     group: ClassVar[str] = "descriptors"
 
     @abc.abstractmethod
-    def build(self, env: Env, *, key: Key) -> Descriptor:
+    def build(self, env: Task, *, key: Key) -> Descriptor:
         """Make the descriptor for ``env``; ``key`` seeds fixed randomness such as bin centroids."""
 
 
@@ -98,7 +108,7 @@ class EmitterConfig(ComponentConfig):
     group: ClassVar[str] = "emitters"
 
     @abc.abstractmethod
-    def build(self, env: Env, batch_size: int) -> Emitter:
+    def build(self, env: Task, batch_size: int) -> Emitter:
         """Make the emitter for ``env``, proposing ``batch_size`` offspring per generation."""
 
 
@@ -129,7 +139,7 @@ class AlgorithmConfig(ComponentConfig):
     def check(self, experiment: Experiment) -> None:
         """Refuse, with a `ValueError`, an ``experiment`` this algorithm cannot run (at validation)."""
 
-    def assemble(self, experiment: Experiment, env: Env | None) -> Any:
+    def assemble(self, experiment: Experiment, env: Task | None) -> Any:
         """Build ``experiment``'s components and initial state; only an algorithm with a loop does."""
         raise ValueError(f"build assembles MAP-Elites; a {self.name} experiment runs with run()")
 

@@ -1,6 +1,6 @@
 """The protocols that qdframe's components implement.
 
-The first five run inside compiled programs. Each is small and keeps all state
+The first six run inside compiled programs. Each is small and keeps all state
 explicit (the optax idea): a component is an immutable equinox module
 (configuration and fixed arrays such as centroids), and anything that changes
 during a run is passed in and returned. The MAP-Elites loop only composes these
@@ -12,7 +12,7 @@ connection, called between compiled chunks and never traced.
 
 from __future__ import annotations
 
-from typing import ClassVar, Protocol, runtime_checkable
+from typing import ClassVar, Protocol, TypeAlias, runtime_checkable
 
 from brax.envs.base import State
 from jaxtyping import Array, Bool, Float, Int, PyTree
@@ -31,6 +31,7 @@ from .types import (
     Layout,
     MetricRows,
     Rollout,
+    Trace,
 )
 
 
@@ -111,17 +112,65 @@ class Env(Protocol):
 
 
 @runtime_checkable
-class Scorer(Protocol):
-    """Evaluates a population: fitness per policy and everything the rollout saw."""
+class BlackBox(Protocol):
+    """A task evaluated as a function: a batch of solution vectors in, fitness and measures out.
 
-    def __call__(self, genotypes: Genotypes, *, keys: Keys) -> tuple[Fitness, Rollout]:
-        """Fitness of each policy and the `Rollout` it produced; ``keys`` has one key per policy."""
+    There is no episode to roll out (sphere, Rastrigin, the planar arm of the
+    CMA-ME paper). The ``function`` scorer calls ``evaluate`` and reports the
+    measures as `Measurements`, which the ``measures`` descriptor turns into
+    descriptors: the scorer carries the descriptor's input, as it carries a
+    `Rollout` for an `Env`. ``solution_bounds`` is where solutions are drawn
+    and clipped to; ``measure_bounds`` the box the measures lie in.
+    """
+
+    @property
+    def dimension(self) -> int:
+        """Size of a solution vector."""
+        ...
+
+    @property
+    def solution_bounds(self) -> Bounds:
+        """``(low, high)`` of every solution coordinate."""
+        ...
+
+    @property
+    def measure_bounds(self) -> Bounds:
+        """``(low, high)`` of every measure."""
+        ...
+
+    @property
+    def solved_threshold(self) -> float:
+        """Best fitness from which the task counts as solved."""
+        ...
+
+    @property
+    def fitness_offset(self) -> float:
+        """Subtracted from each elite's fitness in the QD score, so that filled niches count positively."""
+        ...
+
+    def evaluate(
+        self, solutions: Float[Array, "batch solution"]
+    ) -> tuple[Fitness, Float[Array, "batch measure"]]:
+        """Fitness and measures of each solution."""
+        ...
+
+
+Task: TypeAlias = Env | BlackBox
+"""What an experiment's ``env`` builds: an episodic `Env` or a `BlackBox` function."""
+
+
+@runtime_checkable
+class Scorer(Protocol):
+    """Evaluates a population: fitness per policy and everything the evaluation saw (its `Trace`)."""
+
+    def __call__(self, genotypes: Genotypes, *, keys: Keys) -> tuple[Fitness, Trace]:
+        """Fitness of each policy and the `Rollout` (or `Measurements`) it produced; one key per policy."""
         ...
 
 
 @runtime_checkable
 class Descriptor(Protocol):
-    """Maps rollouts to behaviour descriptors, one row per policy.
+    """Maps what a scorer saw (a `Rollout`, or `Measurements`) to behaviour descriptors, one row per policy.
 
     ``state`` is what the descriptor learns during a run (AURORA's encoder;
     ``None`` for fixed descriptors). ``features`` are what an archive keeps per
@@ -146,7 +195,7 @@ class Descriptor(Protocol):
         """Where the descriptors lie: a `Box`, the `Simplex`, an `Unbounded` latent."""
         ...
 
-    def features(self, rollout: Rollout) -> PyTree:
+    def features(self, rollout: Trace) -> PyTree:
         """What an archive keeps per elite: leaves with a leading axis of one row per policy.
 
         ``{}`` where the descriptor is not ``learned``: its elites are never re-described.
@@ -160,7 +209,7 @@ class Descriptor(Protocol):
         """
         ...
 
-    def __call__(self, state: PyTree, rollout: Rollout, *, keys: Keys) -> Descriptors:
+    def __call__(self, state: PyTree, rollout: Trace, *, keys: Keys) -> Descriptors:
         """One descriptor per policy (``rollout.repeats`` rollouts each); ``keys`` has one key per policy."""
         ...
 

@@ -100,6 +100,31 @@ class Rollout(eqx.Module):
         return jnp.mean(values.reshape((-1, self.repeats) + values.shape[1:]), axis=1)
 
 
+class Measurements(eqx.Module):
+    """What a scorer saw of a black-box task: the measures its function returned, one row per evaluation.
+
+    A black-box task has no episode, so its scorer reports these instead of a
+    `Rollout`; the ``measures`` descriptor reads them. With ``repeats = K`` rows
+    are policy-major, as in a `Rollout`.
+    """
+
+    values: Float[Array, "batch measure"]
+    repeats: int = eqx.field(static=True, default=1)
+
+    @property
+    def policies(self) -> int:
+        """Solutions evaluated: the batch axis over ``repeats``."""
+        return self.values.shape[0] // self.repeats
+
+    def per_policy(self, values: Float[Array, "batch *rest"]) -> Float[Array, "policies *rest"]:  # noqa: F821
+        """Average per-evaluation ``values`` over the ``repeats`` evaluations of each solution."""
+        return jnp.mean(values.reshape((-1, self.repeats) + values.shape[1:]), axis=1)
+
+
+Trace: TypeAlias = Rollout | Measurements
+"""What a `Scorer` saw of a batch: an episode's `Rollout`, or a black-box task's `Measurements`."""
+
+
 class Layout(NamedTuple):
     """A task's floor plan for plots: arena bounds, wall rectangles and goal."""
 
@@ -128,10 +153,11 @@ status 0 and a positive improvement; status 1 always comes with a positive one.
 class Evaluation(eqx.Module):
     """One batch of candidates and how they fared: what emitters and learned descriptors are told.
 
-    ``rollout`` is the batch's full `Rollout` (policy-major, ``rollout.repeats``
-    rows per candidate); ``descriptors`` are the candidates' descriptors when
-    they were inserted, ``status`` what the archive did with each (`AddStatus`)
-    and ``improvement`` how much each beat its niche's elite (`Improvement`).
+    ``rollout`` is the batch's full `Trace`: its `Rollout` (policy-major,
+    ``rollout.repeats`` rows per candidate), or a black-box task's
+    `Measurements`; ``descriptors`` are the candidates' descriptors when they
+    were inserted, ``status`` what the archive did with each (`AddStatus`) and
+    ``improvement`` how much each beat its niche's elite (`Improvement`).
 
     Components read these fields by name, so fields can be added without breaking them.
     """
@@ -139,7 +165,7 @@ class Evaluation(eqx.Module):
     genotypes: Genotypes
     fitness: Fitness
     descriptors: Descriptors
-    rollout: Rollout
+    rollout: Trace
     status: AddStatus
     improvement: Improvement
 
@@ -151,10 +177,10 @@ class Evaluation(eqx.Module):
         """
 
         def rows(node: PyTree) -> PyTree:
-            k = node.repeats if isinstance(node, Rollout) else 1
+            k = node.repeats if isinstance(node, Rollout | Measurements) else 1
             return jax.tree.map(lambda leaf: leaf[start * k : (start + size) * k], node)
 
-        return jax.tree.map(rows, self, is_leaf=lambda node: isinstance(node, Rollout))
+        return jax.tree.map(rows, self, is_leaf=lambda node: isinstance(node, Rollout | Measurements))
 
 
 Metrics: TypeAlias = dict[str, Float[Array, "*generations"]]

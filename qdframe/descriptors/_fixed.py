@@ -10,7 +10,7 @@ from jaxtyping import Array, Bool, Int
 
 from ..core.protocols import Archive
 from ..core.spaces import AbstractSpace
-from ..core.types import Descriptors, Evaluation, Key, Rollout
+from ..core.types import Descriptors, Evaluation, Key, Trace
 
 
 class AbstractFixedDescriptor(eqx.Module):
@@ -30,7 +30,7 @@ class AbstractFixedDescriptor(eqx.Module):
         """Number of descriptor coordinates."""
         return self.space.size
 
-    def features(self, rollout: Rollout) -> dict:
+    def features(self, rollout: Trace) -> dict:
         """Nothing to keep per elite: ``{}``."""
         return {}
 

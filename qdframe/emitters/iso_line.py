@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import equinox as eqx
 import jax
 from pydantic import Field
 
-from ..core.config import EmitterConfig
-from ..core.protocols import Archive, Env
+from ..core.config import EmitterConfig, TaskKind
+from ..core.protocols import Archive, Task
 from ..core.types import Evaluation, Genotypes, Key
 
 
@@ -60,9 +60,10 @@ class IsoLineConfig(EmitterConfig):
     """Iso-line GA with the paper's (QDax's) defaults."""
 
     name: Literal["iso-line"] = "iso-line"
+    tasks: ClassVar[tuple[TaskKind, ...]] = ("episodic", "black-box")
     iso_sigma: float = Field(default=0.005, ge=0.0)
     line_sigma: float = Field(default=0.05, ge=0.0)
 
-    def build(self, env: Env, batch_size: int) -> IsoLine:
+    def build(self, env: Task, batch_size: int) -> IsoLine:
         """The emitter for ``batch_size`` offspring per generation."""
         return IsoLine(batch_size=batch_size, iso_sigma=self.iso_sigma, line_sigma=self.line_sigma)

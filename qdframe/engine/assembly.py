@@ -9,7 +9,7 @@ import equinox as eqx
 import jax
 from jaxtyping import PyTree
 
-from ..core.protocols import Archive, Descriptor, Env, Scorer
+from ..core.protocols import Archive, Descriptor, Scorer, Task
 from ..core.types import Genotypes, Key, policy_keys, population_size
 from .devices import population_mesh, replicate
 from .map_elites import MAPElites, QDState
@@ -21,18 +21,39 @@ if TYPE_CHECKING:
 class Assembly(eqx.Module):
     """The built components of an experiment and the state to start the loop from."""
 
-    env: Env
+    env: Task
     algorithm: MAPElites
     state: QDState
 
 
-def assemble(experiment: Experiment, env: Env | None = None) -> Assembly:
+class Parts(eqx.Module):
+    """An experiment's components before anything is evaluated: what an ask/tell user starts from.
+
+    ``archive`` is empty and ``population`` the initial genotypes; evaluate them and
+    pass both to `MAPElites.start` with ``key`` (the experiment's ``run`` key, as `assemble` uses it).
+    """
+
+    env: Task
+    algorithm: MAPElites
+    archive: Archive
+    population: Genotypes
+    key: Key
+
+
+def assemble(experiment: Experiment, env: Task | None = None) -> Assembly:
     """Build every component of a MAP-Elites ``experiment`` and its first state (its population scored).
 
     ``env``, if given, is the experiment's env already built: runs that differ only
     in seed share it, and so share their compiled programs (a Brax task is a static
     part of every program and compares by identity).
     """
+    parts = build_parts(experiment, env)
+    state = eqx.filter_jit(MAPElites.init)(parts.algorithm, parts.archive, parts.population, key=parts.key)
+    return Assembly(env=parts.env, algorithm=parts.algorithm, state=state)
+
+
+def build_parts(experiment: Experiment, env: Task | None = None) -> Parts:
+    """Every component of a MAP-Elites ``experiment``, its empty archive and initial population (`Parts`)."""
     keys = experiment.keys()
     env = experiment.env.build() if env is None else env
     make_policy = experiment.policy.build(env)
@@ -52,8 +73,7 @@ def assemble(experiment: Experiment, env: Env | None = None) -> Assembly:
         mesh=mesh,
     )
     algorithm, archive, population = replicate((algorithm, archive, population), mesh)
-    state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=keys["run"])
-    return Assembly(env=env, algorithm=algorithm, state=state)
+    return Parts(env=env, algorithm=algorithm, archive=archive, population=population, key=keys["run"])
 
 
 @eqx.filter_jit

@@ -26,7 +26,7 @@ from .metrics_log import RunLog
 from .outputs import write_results
 
 if TYPE_CHECKING:
-    from ..core.protocols import Env
+    from ..core.protocols import Task
     from ..experiment import Experiment
     from .map_elites import MAPElites, QDState
     from .memory import ProgramMemory
@@ -42,7 +42,7 @@ class Together:
     """
 
     experiments: list[Experiment]
-    env: Env
+    env: Task
     algorithm: MAPElites
     state: QDState
     history: list[MetricRows]

@@ -1,10 +1,12 @@
-"""The MAP-Elites loop, composed only from the protocols.
+"""The MAP-Elites loop, composed only from the protocols, with a public ask/tell split.
 
-One generation: the emitter proposes offspring, the scorer rolls them out, the
-descriptor describes them, the archive keeps the best per niche, a learned
-descriptor learns (and the archive is re-described if it changed), and the
-emitter learns from the generation's `Evaluation`. ``run`` scans many
-generations inside one compiled call and returns every generation's metrics.
+One generation: the emitter proposes offspring (``ask``), the scorer evaluates
+them and the descriptor describes them (``evaluate``), then ``tell``: the
+archive keeps the best per niche, a learned descriptor learns (and the archive
+is re-described if it changed), and the emitter learns from the generation's
+`Evaluation`. ``step`` is exactly ``ask``, ``evaluate``, ``tell``; a user who
+evaluates offspring elsewhere (their own simulator, NumPy) calls ``ask`` and
+``tell`` around it. ``run`` scans many generations inside one compiled call.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from ..core.types import (
     Genotypes,
     Key,
     Keys,
-    Rollout,
+    Measurements,
+    Trace,
     policy_keys,
     population_size,
 )
@@ -76,10 +79,47 @@ class MAPElites(eqx.Module):
         """
         # Six keys, as when a ``tell`` followed ``init``: the fifth is unused, so
         # that the loop's key, and runs whose emitter learns nothing, stay as they were.
-        descriptor_key, emitter_key, score_key, describe_key, _, key = jax.random.split(key, 6)
+        descriptor_key, _, score_key, describe_key, _, _ = jax.random.split(key, 6)
         fitness, rollout, features = self.score(genotypes, key=score_key)
         descriptor_state = self.descriptor.init(features, key=descriptor_key)
         descriptors = self.describe(descriptor_state, rollout, key=describe_key)
+        return self._start(archive, genotypes, fitness, descriptors, rollout, features, descriptor_state, key)
+
+    def start(
+        self,
+        archive: Archive,
+        genotypes: Genotypes,
+        fitness: Fitness,
+        descriptors: Descriptors,
+        *,
+        key: Key,
+        rollout: Trace | None = None,
+    ) -> QDState:
+        """`init` for an initial population evaluated elsewhere: its fitness and descriptors are given.
+
+        ``rollout`` is what the evaluation saw, for emitters that learn from it
+        (TD3's); without one the emitter is told the descriptors as `Measurements`.
+        The descriptor must be fixed: a learned one describes from features that
+        only this loop's scorer produces.
+        """
+        self._refuse_learned_descriptor("start")
+        rollout = Measurements(descriptors) if rollout is None else rollout
+        state = self.descriptor.init({}, key=jax.random.split(key, 6)[0])
+        return self._start(archive, genotypes, fitness, descriptors, rollout, {}, state, key)
+
+    def _start(
+        self,
+        archive: Archive,
+        genotypes: Genotypes,
+        fitness: Fitness,
+        descriptors: Descriptors,
+        rollout: Trace,
+        features: PyTree,
+        descriptor_state: PyTree,
+        key: Key,
+    ) -> QDState:
+        """The first state: the population inserted, the emitter initialised on it (keys as `init` splits)."""
+        _, emitter_key, _, _, _, key = jax.random.split(key, 6)
         archive, evaluation = self.insert(archive, genotypes, fitness, rollout, features, descriptors)
         return QDState(
             archive=archive,
@@ -97,10 +137,66 @@ class MAPElites(eqx.Module):
         metrics are the archive's plus ``rejected``: offspring whose fitness or
         descriptor was NaN or infinite, which the archive never admits.
         """
-        key, ask_key, score_key, describe_key, update_key, tell_key = jax.random.split(state.key, 6)
-        offspring = self.emitter.ask(state.emitter_state, state.archive, key=ask_key)
-        fitness, rollout, features = self.score(offspring, key=score_key)
-        descriptors = self.describe(state.descriptor_state, rollout, key=describe_key)
+        offspring = self.ask(state)
+        fitness, rollout, features, descriptors = self.evaluate(state, offspring)
+        return self._tell(state, offspring, fitness, descriptors, rollout, features)
+
+    def ask(self, state: QDState) -> Genotypes:
+        """The next generation's offspring: what to evaluate before `tell`.
+
+        It draws from the state's key without advancing it, so asking twice gives the same offspring.
+        """
+        return self.emitter.ask(state.emitter_state, state.archive, key=_generation_keys(state.key)["ask"])
+
+    def evaluate(self, state: QDState, offspring: Genotypes) -> tuple[Fitness, Trace, PyTree, Descriptors]:
+        """``offspring``'s fitness, trace, features and descriptors, from this loop's scorer and descriptor.
+
+        Its keys are the generation's, drawn from the state's key as `ask`'s are.
+        """
+        keys = _generation_keys(state.key)
+        fitness, rollout, features = self.score(offspring, key=keys["score"])
+        descriptors = self.describe(state.descriptor_state, rollout, key=keys["describe"])
+        return fitness, rollout, features, descriptors
+
+    def tell(
+        self,
+        state: QDState,
+        offspring: Genotypes,
+        fitness: Fitness,
+        descriptors: Descriptors,
+        *,
+        rollout: Trace | None = None,
+    ) -> tuple[QDState, dict[str, Float[Array, ""]]]:
+        """The state after ``offspring`` (from `ask`) were evaluated elsewhere, and the generation's metrics.
+
+        Their ``fitness`` and ``descriptors`` are inserted and the emitter learns
+        from them, as in `step`. ``rollout`` is what the evaluation saw, for
+        emitters that learn from it; without one the emitter is told the
+        descriptors as `Measurements`. The descriptor must be fixed (see `start`).
+        """
+        self._refuse_learned_descriptor("tell")
+        rollout = Measurements(descriptors) if rollout is None else rollout
+        return self._tell(state, offspring, fitness, descriptors, rollout, {})
+
+    def _refuse_learned_descriptor(self, method: str) -> None:
+        if self.descriptor.learned:
+            raise ValueError(
+                f"{method} takes descriptors computed elsewhere, but the {type(self.descriptor).__name__} "
+                "descriptor is learned: it describes from features only this loop's scorer gives; use step"
+            )
+
+    def _tell(
+        self,
+        state: QDState,
+        offspring: Genotypes,
+        fitness: Fitness,
+        descriptors: Descriptors,
+        rollout: Trace,
+        features: PyTree,
+    ) -> tuple[QDState, dict[str, Float[Array, ""]]]:
+        """Insert the evaluated offspring, update a learned descriptor, tell the emitter; the metrics."""
+        keys = _generation_keys(state.key)
+        update_key, tell_key = keys["update"], keys["tell"]
         archive, evaluation = self.insert(state.archive, offspring, fitness, rollout, features, descriptors)
         descriptor_state = state.descriptor_state
         if self.descriptor.learned:
@@ -116,26 +212,26 @@ class MAPElites(eqx.Module):
             archive=archive,
             emitter_state=emitter_state,
             descriptor_state=descriptor_state,
-            key=key,
+            key=keys["next"],
             generation=state.generation + 1,
         )
         finite = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(evaluation.descriptors), axis=1)
         rejected = jnp.sum(~finite).astype(jnp.float32)
         return state, archive.metrics(self.fitness_offset) | {"rejected": rejected}
 
-    def score(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Rollout, PyTree]:
+    def score(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Trace, PyTree]:
         """Fitness, rollout and the descriptor's ``features`` of ``genotypes``, one key per policy."""
 
-        def share(genotypes: Genotypes, keys: Keys) -> tuple[Fitness, Rollout, PyTree]:
+        def share(genotypes: Genotypes, keys: Keys) -> tuple[Fitness, Trace, PyTree]:
             fitness, rollout = self.scorer(genotypes, keys=keys)
             return fitness, rollout, self.descriptor.features(rollout)
 
         return self._per_device(share)(genotypes, policy_keys(key, population_size(genotypes)))
 
-    def describe(self, descriptor_state: PyTree, rollout: Rollout, *, key: Key) -> Descriptors:
+    def describe(self, descriptor_state: PyTree, rollout: Trace, *, key: Key) -> Descriptors:
         """Descriptors of a scored batch's ``rollout``, one key per policy."""
 
-        def share(rollout: Rollout, keys: Keys, state: PyTree) -> Descriptors:
+        def share(rollout: Trace, keys: Keys, state: PyTree) -> Descriptors:
             return self.descriptor(state, rollout, keys=keys)
 
         keys = policy_keys(key, rollout.policies)
@@ -186,7 +282,7 @@ class MAPElites(eqx.Module):
         archive: Archive,
         genotypes: Genotypes,
         fitness: Fitness,
-        rollout: Rollout,
+        rollout: Trace,
         features: PyTree,
         descriptors: Descriptors,
     ) -> tuple[Archive, Evaluation]:
@@ -203,6 +299,12 @@ class MAPElites(eqx.Module):
     ) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
         """``generations`` generations in one ``lax.scan``; metrics stacked per generation."""
         return jax.lax.scan(lambda s, _: self.step(s), state, length=generations)
+
+
+def _generation_keys(key: Key) -> dict[str, Key]:
+    """The keys one generation draws from the state's ``key``: the same whoever asks (`ask`, `tell`)."""
+    uses = ("next", "ask", "score", "describe", "update", "tell")
+    return dict(zip(uses, jax.random.split(key, len(uses)), strict=True))
 
 
 def _inside_grid() -> bool:

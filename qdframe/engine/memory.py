@@ -12,11 +12,11 @@ import jax
 from .assembly import assemble
 
 if TYPE_CHECKING:
-    from ..core.protocols import Env
+    from ..core.protocols import Task
     from ..experiment import Experiment
 
 
-def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_share: float = 0.5) -> int:
+def seeds_that_fit(experiment: Experiment, env: Task | None = None, *, memory_share: float = 0.5) -> int:
     """How many seeds of ``experiment`` fit together in ``memory_share`` of the free memory.
 
     An estimate: a seed's state (archive, emitter and descriptor state) and its
@@ -28,6 +28,8 @@ def seeds_that_fit(experiment: Experiment, env: Env | None = None, *, memory_sha
     state_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state))
     rollout_bytes = (
         4 * experiment.batch_size * env.episode_length * (2 * env.observation_size + env.action_size + 8)
+        if hasattr(env, "episode_length")
+        else 0  # a black-box task's measures are a few floats per solution
     )
     available = free_memory_bytes()
     return max(1, int(memory_share * available // (3 * (state_bytes + rollout_bytes))))

@@ -21,7 +21,7 @@ from .distributed import barrier, is_writer, local
 from .plots import plot_archive, plot_arena, plot_progress
 
 if TYPE_CHECKING:
-    from ..core.protocols import Archive, Env, Scorer
+    from ..core.protocols import Archive, Env, Scorer, Task
     from ..experiment import Experiment
     from ..scorers.rollout import RolloutScorer
     from .map_elites import MAPElites, QDState
@@ -85,7 +85,7 @@ def _check_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> b
 
 
 def write_results(
-    out: Path, env: Env, algorithm: MAPElites, state: QDState, history: dict, batch_size: int
+    out: Path, env: Task, algorithm: MAPElites, state: QDState, history: dict, batch_size: int
 ) -> None:
     """``archive.npz``, ``progress.png``, ``archive.png`` (2-d boxes) and ``arena.png`` (a floor plan).
 
@@ -112,9 +112,9 @@ def write_results(
         plot_arena(env.layout, paths, best, out / "arena.png")
 
 
-def has_arena(env: Env) -> bool:
-    """Whether ``env`` has a floor plan and records the ``position`` to draw paths on it with."""
-    return env.layout is not None and "position" in env.rollout_extras
+def has_arena(env: Task) -> bool:
+    """Whether ``env`` is episodic, has a floor plan and records the ``position`` to draw paths on it with."""
+    return getattr(env, "layout", None) is not None and "position" in env.rollout_extras
 
 
 def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list[np.ndarray], int]:

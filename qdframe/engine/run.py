@@ -36,7 +36,7 @@ from .metrics_log import RunLog, metric_columns
 from .outputs import claim_output
 
 if TYPE_CHECKING:
-    from ..core.protocols import Env
+    from ..core.protocols import Task
     from ..experiment import Experiment
 
 
@@ -185,7 +185,7 @@ class Chunks:
 def run_together(
     experiments: list[Experiment],
     *,
-    env: Env | None = None,
+    env: Task | None = None,
     progress: bool = True,
     resume: bool = False,
     overwrite: bool = False,
