@@ -40,6 +40,15 @@ SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for
 # custom, snapshot and random descriptors put together parts that run end to end here: they build
 # and their whole run lowers (`test_the_remaining_presets_build_and_their_run_lowers`).
 SMALL |= {name.replace("pointmaze-", "pointmaze-authors-"): small for name, small in SMALL.items()}
+SMALL_DCRL = [
+    "emitter.critic_training_steps=4",
+    "emitter.pg_training_steps=3",
+    "emitter.replay_size=4000",
+    "emitter.critic_hidden=[8]",
+    "archive.centroids=32",
+    "archive.samples=1000",
+]
+SMALL |= {"pointmaze-dcrl-custom": SMALL_DCRL, "pointmaze-authors-dcrl-custom": SMALL_DCRL}
 END_TO_END = [f"pointmaze-{method}" for method in (*METHODS, "pga-occupancy", "pga-aurora")]
 LOWERED = sorted(set(SMALL) - set(END_TO_END))
 TINY_RUN = ["generations=4", "log_every=2", "batch_size=8", "env.episode_length=30"]

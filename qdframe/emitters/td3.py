@@ -222,17 +222,18 @@ class TD3(eqx.Module):
             steps=jnp.zeros((), jnp.int32),
         )
         state = self._store(state, evaluation.rollout)
-        return self._train(state, train_key) if self.train_on_init else state
+        return self.train(state, train_key) if self.train_on_init else state
 
     def tell(self, state: TD3State, archive: Archive, evaluation: Evaluation, *, key: Key) -> TD3State:
         """Store the valid transitions of ``evaluation``, then train for ``critic_training_steps``."""
-        return self._train(self._store(state, evaluation.rollout), key)
+        return self.train(self._store(state, evaluation.rollout), key)
 
     def _store(self, state: TD3State, rollout: Rollout) -> TD3State:
         transitions, valid = Transitions.from_rollout(rollout, reward_scale=self.reward_scale)
         return eqx.tree_at(lambda s: s.buffer, state, state.buffer.add(transitions, valid))
 
-    def _train(self, state: TD3State, key: Key) -> TD3State:
+    def train(self, state: TD3State, key: Key) -> TD3State:
+        """``critic_training_steps`` steps on minibatches of the buffer (greedy actor steps among them)."""
         keys = jax.random.split(key, self.critic_training_steps)
         state, _ = jax.lax.scan(lambda s, k: (self._train_step(s, k), None), state, keys)
         return state
@@ -333,24 +334,36 @@ class TD3(eqx.Module):
         """
         q = critic.first
         features = jax.vmap(jax.vmap(q.features))(observations)
+        return jax.vmap(lambda policy: self.climb(q, policy, observations, features))(parents)
 
-        def improve_one(policy: PyTree) -> PyTree:
-            def step(carry, inputs):
-                policy, moments = carry
-                states, state_features = inputs
+    def climb(
+        self,
+        q: QNetwork,
+        policy: PyTree,
+        observations: Float[Array, "steps n obs"],
+        features: Float[Array, "steps n hidden"],
+    ) -> PyTree:
+        """One policy after one Adam step up ``q`` per row of ``observations``, from fresh moments.
 
-                def loss(policy: PyTree) -> Float[Array, ""]:
-                    return -jnp.mean(jax.vmap(q.from_features)(state_features, act(policy, states)))
+        ``features`` are ``q.features`` of the states the critic sees in each step (for a
+        descriptor-conditioned critic, of the observations and the policy's target descriptor);
+        the policy acts on ``observations``.
+        """
 
-                policy, moments = descend(self.policy_optimiser, jax.grad(loss)(policy), moments, policy)
-                return (policy, moments), None
+        def step(carry, inputs):
+            policy, moments = carry
+            states, state_features = inputs
 
-            (policy, _), _ = jax.lax.scan(
-                step, (policy, self.policy_optimiser.init(policy)), (observations, features)
-            )
-            return policy
+            def loss(policy: PyTree) -> Float[Array, ""]:
+                return -jnp.mean(jax.vmap(q.from_features)(state_features, act(policy, states)))
 
-        return jax.vmap(improve_one)(parents)
+            policy, moments = descend(self.policy_optimiser, jax.grad(loss)(policy), moments, policy)
+            return (policy, moments), None
+
+        (policy, _), _ = jax.lax.scan(
+            step, (policy, self.policy_optimiser.init(policy)), (observations, features)
+        )
+        return policy
 
 
 LEARNING_RATES = ("critic_learning_rate", "greedy_learning_rate", "policy_learning_rate")
