@@ -5,22 +5,36 @@ import inspect
 
 import pytest
 
-from qdframe.archives import CVTArchive, UnstructuredArchive
+from qdframe.archives import CVTArchive, ThresholdArchive, UnstructuredArchive
 from qdframe.core.cvt import dirichlet_centroids
 from qdframe.descriptors import Occupancy, RandomNiche, Snapshots
-from qdframe.emitters import IsoLine
+from qdframe.emitters import CMAES, DCRL, IsoLine
 from qdframe.emitters.td3 import TD3, QNetwork, TwinCritic
+from qdframe.envs.arm import PlanarArm
+from qdframe.envs.linear_projection import LinearProjection
 from qdframe.envs.point_maze import PointMaze
 from qdframe.policies.mlp import MLPPolicy
+from qdframe.policies.vector import VectorFactory
 from qdframe.scorers.rollout import RolloutScorer
 
-FIELD_MODULES = (TD3, IsoLine, RolloutScorer, PointMaze)
+FIELD_MODULES = (
+    TD3,
+    DCRL,
+    IsoLine,
+    CMAES,
+    RolloutScorer,
+    PointMaze,
+    LinearProjection,
+    PlanarArm,
+    VectorFactory,
+)
 """Modules whose options are their dataclass fields."""
 
 INIT_MODULES = (
     MLPPolicy,
     CVTArchive,
     UnstructuredArchive,
+    ThresholdArchive,
     Occupancy,
     Snapshots,
     RandomNiche,

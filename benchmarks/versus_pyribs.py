@@ -1,0 +1,231 @@
+"""qdframe's CMA-MAE and CMA-ME beside pyribs 0.12.2's on the 100-d sphere: QD score, coverage, time.
+
+The setting of pyribs' CMA-MAE tutorial and the CMA-MAE paper: the sphere with
+linear-projection measures (qdframe's ``sphere`` task, in NumPy on pyribs' side),
+a 100 x 100 grid over [-256, 256]^2, 15 CMA-ES emitters of 36 offspring from
+x0 = 0 with sigma0 0.5. CMA-MAE: improvement ranking, mu selection, basic
+restarts, archive learning rate 0.01, threshold_min 0, a result archive apart;
+CMA-ME: two-stage improvement ranking, filter selection, restarts when nothing
+was admitted, no annealing. qdframe runs the presets ``sphere-cma-mae`` and
+``sphere-cma-me`` (one generation = one iteration of the 15 emitters); its
+initial population, 540 copies of x0, is one batch of evaluations more than
+pyribs spends.
+
+Each run is a child process (pyribs from its own venv, ``--ribs-venv``, built
+from ``ribs-0.12.2-requirements.txt`` beside this script when missing). For
+every method and seed (0 .. ``--seeds`` - 1) the pyribs run and the qdframe run
+follow each other, so both see the same load. A run reports the result
+archive's QD score (offset 0, as pyribs counts it) and coverage after
+``--generations``, and its median seconds per generation over chunks of
+``--chunk`` generations, the first chunk (compilation, numba's and XLA's) left
+out. It prints a table per method with the ratio qdframe / pyribs, and appends
+one JSON line per run to ``versus_pyribs.jsonl`` beside this script.
+
+    python benchmarks/versus_pyribs.py
+    python benchmarks/versus_pyribs.py --methods cma-mae --seeds 5 --generations 2000
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RECORD = HERE / "versus_pyribs.jsonl"
+REQUIREMENTS = HERE / "ribs-0.12.2-requirements.txt"
+PRESETS = {"cma-mae": "sphere-cma-mae", "cma-me": "sphere-cma-me"}
+DIMENSION, CELLS, EMITTERS, BATCH, SIGMA0 = 100, 100, 15, 36, 0.5
+
+
+def sphere(solutions):
+    """The linear-projection sphere in NumPy, normalised to [0, 100] (qdframe's ``sphere``)."""
+    import numpy as np
+
+    bound, shift = 5.12, 0.4 * 5.12
+    worst = solutions.shape[1] * (-bound - shift) ** 2
+    fitness = 100.0 * (1.0 - np.sum((solutions - shift) ** 2, axis=1) / worst)
+    outside = np.abs(solutions) > bound
+    folded = np.where(outside, bound / np.where(outside, solutions, 1.0), solutions)
+    half = solutions.shape[1] // 2
+    return fitness, np.stack([folded[:, :half].sum(axis=1), folded[:, half:].sum(axis=1)], axis=1)
+
+
+def pyribs_run(method: str, seed: int, generations: int, chunk: int) -> dict:
+    """pyribs' scheduler for ``generations`` iterations: final QD score, coverage, seconds per chunk."""
+    import numpy as np
+    import ribs
+    from ribs.archives import GridArchive
+    from ribs.emitters import EvolutionStrategyEmitter
+    from ribs.schedulers import Scheduler
+
+    bound = 5.12 * DIMENSION / 2
+    grid = {"solution_dim": DIMENSION, "dims": (CELLS, CELLS), "ranges": [(-bound, bound)] * 2}
+    if method == "cma-mae":
+        archive = GridArchive(**grid, learning_rate=0.01, threshold_min=0.0, seed=seed)
+        result = GridArchive(**grid, seed=seed)
+        rules = {"ranker": "imp", "selection_rule": "mu", "restart_rule": "basic"}
+    else:
+        archive = result = GridArchive(**grid, seed=seed)
+        rules = {"ranker": "2imp", "selection_rule": "filter", "restart_rule": "no_improvement"}
+    emitters = [
+        EvolutionStrategyEmitter(
+            archive,
+            x0=np.zeros(DIMENSION),
+            sigma0=SIGMA0,
+            batch_size=BATCH,
+            seed=seed * EMITTERS + i,
+            **rules,
+        )
+        for i in range(EMITTERS)
+    ]
+    scheduler = Scheduler(archive, emitters, result_archive=None if result is archive else result)
+    seconds = []
+    for _ in range(generations // chunk):
+        begin = time.perf_counter()
+        for _ in range(chunk):
+            solutions = scheduler.ask()
+            scheduler.tell(*sphere(solutions))
+        seconds.append(time.perf_counter() - begin)
+    stats = result.stats
+    return {
+        "qd_score": float(stats.qd_score),
+        "coverage": float(stats.coverage),
+        "seconds": seconds,
+        "version": ribs.__version__,
+    }
+
+
+def qdframe_run(method: str, seed: int, generations: int, chunk: int) -> dict:
+    """qdframe's preset for ``generations`` generations, ``chunk`` per compiled call."""
+    import jax
+
+    from qdframe import Experiment
+    from qdframe.app.sources import load_raw
+    from qdframe.engine.map_elites import run_compiled
+
+    experiment = Experiment.model_validate(load_raw(PRESETS[method]) | {"seed": seed})
+    assembly = experiment.build()
+    state, seconds, metrics = assembly.state, [], {}
+    for _ in range(generations // chunk):
+        begin = time.perf_counter()
+        state, metrics = run_compiled(assembly.algorithm, state, chunk)
+        jax.block_until_ready(metrics)
+        seconds.append(time.perf_counter() - begin)
+    return {
+        "qd_score": float(metrics["qd_score"][-1]),
+        "coverage": float(metrics["coverage"][-1]),
+        "seconds": seconds,
+        "version": jax.__version__,
+    }
+
+
+def ribs_python(venv: Path) -> str:
+    """The pyribs venv's python, building the venv from the pinned requirements if it is missing."""
+    python = venv / "bin" / "python"
+    if not python.exists():
+        print(f"building the pyribs venv at {venv} (once; a minute)", flush=True)
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+        pip = [str(python), "-m", "pip", "install", "--quiet", "--no-deps", "-r", str(REQUIREMENTS)]
+        subprocess.run(pip, check=True)
+    return str(python)
+
+
+def child(python: str, side: str, method: str, seed: int, generations: int, chunk: int) -> dict:
+    """One run in its own process; its last stdout line is the result."""
+    command = [python, __file__, "--serve", side, "--methods", method, "--seeds", str(seed)]
+    command += ["--generations", str(generations), "--chunk", str(chunk)]
+    done = subprocess.run(command, capture_output=True, text=True, env=os.environ | {"PYTHONPATH": ""})
+    if done.returncode:
+        raise RuntimeError(f"{side} {method} seed {seed} failed:\n{done.stderr[-3000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def commit() -> str:
+    """The checkout's commit, with ``+dirty`` when tracked files but the record differ from it."""
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE)
+    others = ["git", "diff", "--quiet", "HEAD", "--", ".", f":!{RECORD.relative_to(HERE.parent)}"]
+    dirty = subprocess.run(others, cwd=HERE.parent).returncode != 0
+    return head.stdout.strip() + ("+dirty" if dirty else "")
+
+
+def per_generation(run: dict, chunk: int) -> float:
+    """Median seconds per generation over the chunks after the first."""
+    return statistics.median(run["seconds"][1:]) / chunk
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--methods", nargs="+", default=list(PRESETS), choices=list(PRESETS))
+    parser.add_argument("--seeds", type=int, default=5, help="seeds 0 .. seeds - 1 for both libraries")
+    parser.add_argument("--generations", type=int, default=1000)
+    parser.add_argument("--chunk", type=int, default=100, help="generations per timed call")
+    parser.add_argument("--ribs-venv", type=Path, default=Path("/root/venv-ribs"))
+    parser.add_argument("--no-record", action="store_true", help=f"do not append to {RECORD.name}")
+    parser.add_argument("--serve", choices=("qdframe", "pyribs"), help=argparse.SUPPRESS)
+    arguments = parser.parse_args()
+    if arguments.generations // arguments.chunk < 2:
+        parser.error("--generations must hold at least two chunks (the first is not timed)")
+    if arguments.serve:
+        run = pyribs_run if arguments.serve == "pyribs" else qdframe_run
+        result = run(arguments.methods[0], arguments.seeds, arguments.generations, arguments.chunk)
+        print(json.dumps(result))
+        return
+
+    pythons = {"pyribs": ribs_python(arguments.ribs_venv), "qdframe": sys.executable}
+    records = []
+    for method in arguments.methods:
+        runs = {side: [] for side in pythons}
+        for seed in range(arguments.seeds):
+            for side, python in pythons.items():
+                run = child(python, side, method, seed, arguments.generations, arguments.chunk)
+                runs[side].append(run)
+                print(
+                    f"{method} seed {seed} {side:<8} QD score {run['qd_score']:12,.0f}  coverage "
+                    f"{run['coverage']:6.1%}  {1e3 * per_generation(run, arguments.chunk):7.2f} ms/gen",
+                    flush=True,
+                )
+                records.append(
+                    {
+                        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+                        "commit": commit(),
+                        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+                        "library": side,
+                        "version": run["version"],
+                        "method": method,
+                        "seed": seed,
+                        "generations": arguments.generations,
+                        "chunk": arguments.chunk,
+                        "qd_score": run["qd_score"],
+                        "coverage": run["coverage"],
+                        "seconds": run["seconds"],
+                    }
+                )
+        print(f"\n{method}, {arguments.generations} generations, seeds 0-{arguments.seeds - 1} ({commit()})")
+        print(f"{'':<22}{'qdframe':>20}{'pyribs 0.12.2':>20}{'ratio':>8}")
+        for label, measure in (
+            ("QD score", lambda run: run["qd_score"]),
+            ("coverage", lambda run: 100 * run["coverage"]),
+            ("ms per generation", lambda run: 1e3 * per_generation(run, arguments.chunk)),
+        ):
+            ours, theirs = ([measure(run) for run in runs[side]] for side in ("qdframe", "pyribs"))
+            spread = [statistics.stdev(values) if len(values) > 1 else 0.0 for values in (ours, theirs)]
+            print(
+                f"{label:<22}{statistics.mean(ours):12,.1f} ± {spread[0]:<7,.1f}"
+                f"{statistics.mean(theirs):12,.1f} ± {spread[1]:<7,.1f}"
+                f"{statistics.mean(ours) / statistics.mean(theirs):8.2f}"
+            )
+    if not arguments.no_record:
+        with RECORD.open("a") as record:
+            record.writelines(json.dumps(line) + "\n" for line in records)
+
+
+if __name__ == "__main__":
+    main()
