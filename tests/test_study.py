@@ -142,6 +142,7 @@ def test_the_shipped_studies_plan_without_error():
     studies = {path.stem: path for path in sorted(folder.glob("*.yaml"))}
     assert list(studies) == [
         "bin-prior",
+        "dcrl-pointmaze",
         "emd-pointmaze",
         "noisy-pointmaze",
         "paper",
