@@ -1,10 +1,14 @@
 """qdframe: typed, modular Quality-Diversity for reinforcement learning in JAX."""
 
+from ._threads import one_openblas_thread
+
+one_openblas_thread()  # before anything loads OpenBLAS
+
+# ruff: noqa: E402
 from ._quiet_imports import import_mujoco_quietly
 
 import_mujoco_quietly()  # before anything imports Brax
 
-# ruff: noqa: E402
 from .analysis.finished_run import FinishedRun, load_run
 from .core.protocols import Archive, BlackBox, Descriptor, Emitter, Env, Scorer
 from .core.results import RunResult
