@@ -14,7 +14,8 @@ pyribs spends.
 Each run is a child process (pyribs from its own venv, ``--ribs-venv``, built
 from ``ribs-0.12.2-requirements.txt`` beside this script when missing). For
 every method and seed (0 .. ``--seeds`` - 1) the pyribs run and the qdframe run
-follow each other, so both see the same load. A run reports the result
+are alive together and take turns, a chunk each, so both see the same drift in
+the machine's load. A run reports the result
 archive's QD score (offset 0, as pyribs counts it) and coverage after
 ``--generations``, and its median seconds per generation over chunks of
 ``--chunk`` generations, the first chunk (compilation, numba's and XLA's) left
@@ -35,7 +36,9 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -58,8 +61,8 @@ def sphere(solutions):
     return fitness, np.stack([folded[:, :half].sum(axis=1), folded[:, half:].sum(axis=1)], axis=1)
 
 
-def pyribs_run(method: str, seed: int, generations: int, chunk: int) -> dict:
-    """pyribs' scheduler for ``generations`` iterations: final QD score, coverage, seconds per chunk."""
+def pyribs_side(method: str, seed: int, chunk: int) -> tuple[Callable[[], None], Callable[[], dict]]:
+    """pyribs' scheduler: a call running ``chunk`` iterations, and one reading the result archive."""
     import numpy as np
     import ribs
     from ribs.archives import GridArchive
@@ -87,44 +90,94 @@ def pyribs_run(method: str, seed: int, generations: int, chunk: int) -> dict:
         for i in range(EMITTERS)
     ]
     scheduler = Scheduler(archive, emitters, result_archive=None if result is archive else result)
-    seconds = []
-    for _ in range(generations // chunk):
-        begin = time.perf_counter()
+
+    def run_chunk() -> None:
         for _ in range(chunk):
             solutions = scheduler.ask()
             scheduler.tell(*sphere(solutions))
-        seconds.append(time.perf_counter() - begin)
-    stats = result.stats
-    return {
-        "qd_score": float(stats.qd_score),
-        "coverage": float(stats.coverage),
-        "seconds": seconds,
-        "version": ribs.__version__,
-    }
+
+    def outcome() -> dict:
+        stats = result.stats
+        return {
+            "qd_score": float(stats.qd_score),
+            "coverage": float(stats.coverage),
+            "version": ribs.__version__,
+        }
+
+    return run_chunk, outcome
 
 
-def qdframe_run(method: str, seed: int, generations: int, chunk: int) -> dict:
-    """qdframe's preset for ``generations`` generations, ``chunk`` per compiled call."""
+def qdframe_side(method: str, seed: int, chunk: int) -> tuple[Callable[[], None], Callable[[], dict]]:
+    """qdframe's preset: a call running ``chunk`` generations compiled, and one reading the last metrics."""
     import jax
 
     from qdframe import Experiment
     from qdframe.app.sources import load_raw
     from qdframe.engine.map_elites import run_compiled
 
-    experiment = Experiment.model_validate(load_raw(PRESETS[method]) | {"seed": seed})
-    assembly = experiment.build()
-    state, seconds, metrics = assembly.state, [], {}
-    for _ in range(generations // chunk):
+    assembly = Experiment.model_validate(load_raw(PRESETS[method]) | {"seed": seed}).build()
+    run = {"state": assembly.state, "metrics": {}}
+
+    def run_chunk() -> None:
+        run["state"], run["metrics"] = run_compiled(assembly.algorithm, run["state"], chunk)
+        jax.block_until_ready(run["metrics"])
+
+    def outcome() -> dict:
+        metrics = run["metrics"]
+        return {
+            "qd_score": float(metrics["qd_score"][-1]),
+            "coverage": float(metrics["coverage"][-1]),
+            "version": jax.__version__,
+        }
+
+    return run_chunk, outcome
+
+
+def serve(side: str, method: str, seed: int, chunk: int) -> None:
+    """A child process: build, then time one chunk per line read; the outcome when stdin closes."""
+    run_chunk, outcome = (pyribs_side if side == "pyribs" else qdframe_side)(method, seed, chunk)
+    print(json.dumps({"ready": True}), flush=True)
+    for _ in sys.stdin:
         begin = time.perf_counter()
-        state, metrics = run_compiled(assembly.algorithm, state, chunk)
-        jax.block_until_ready(metrics)
-        seconds.append(time.perf_counter() - begin)
-    return {
-        "qd_score": float(metrics["qd_score"][-1]),
-        "coverage": float(metrics["coverage"][-1]),
-        "seconds": seconds,
-        "version": jax.__version__,
-    }
+        run_chunk()
+        print(json.dumps({"seconds": time.perf_counter() - begin}), flush=True)
+    print(json.dumps(outcome()), flush=True)
+
+
+class Child:
+    """One library's run in its own process, driven chunk by chunk over its stdin."""
+
+    def __init__(self, python: str, side: str, method: str, seed: int, chunk: int):
+        command = [python, __file__, "--serve", side, "--methods", method, "--seeds", str(seed)]
+        command += ["--chunk", str(chunk)]
+        self.errors = tempfile.TemporaryFile("w+")  # noqa: SIM115 - open while the child runs
+        self.process = subprocess.Popen(
+            command,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self.errors,
+            text=True,
+            env=os.environ | {"PYTHONPATH": ""},
+        )
+        self._read()
+
+    def _read(self) -> dict:
+        line = self.process.stdout.readline()
+        if not line:
+            self.errors.seek(0)
+            raise RuntimeError(f"{' '.join(self.process.args)} ended early:\n{self.errors.read()[-3000:]}")
+        return json.loads(line)
+
+    def time_chunk(self) -> float:
+        self.process.stdin.write("go\n")
+        self.process.stdin.flush()
+        return self._read()["seconds"]
+
+    def finish(self) -> dict:
+        self.process.stdin.close()
+        outcome = self._read()
+        self.process.wait()
+        return outcome
 
 
 def ribs_python(venv: Path) -> str:
@@ -136,16 +189,6 @@ def ribs_python(venv: Path) -> str:
         pip = [str(python), "-m", "pip", "install", "--quiet", "--no-deps", "-r", str(REQUIREMENTS)]
         subprocess.run(pip, check=True)
     return str(python)
-
-
-def child(python: str, side: str, method: str, seed: int, generations: int, chunk: int) -> dict:
-    """One run in its own process; its last stdout line is the result."""
-    command = [python, __file__, "--serve", side, "--methods", method, "--seeds", str(seed)]
-    command += ["--generations", str(generations), "--chunk", str(chunk)]
-    done = subprocess.run(command, capture_output=True, text=True, env=os.environ | {"PYTHONPATH": ""})
-    if done.returncode:
-        raise RuntimeError(f"{side} {method} seed {seed} failed:\n{done.stderr[-3000:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def commit() -> str:
@@ -161,6 +204,16 @@ def per_generation(run: dict, chunk: int) -> float:
     return statistics.median(run["seconds"][1:]) / chunk
 
 
+def side_by_side(pythons: dict[str, str], method: str, seed: int, generations: int, chunk: int) -> dict:
+    """Both libraries' runs of ``method`` and ``seed``, alive together and taking turns chunk by chunk."""
+    children = {side: Child(python, side, method, seed, chunk) for side, python in pythons.items()}
+    seconds: dict[str, list[float]] = {side: [] for side in children}
+    for _ in range(generations // chunk):
+        for side, child in children.items():
+            seconds[side].append(child.time_chunk())
+    return {side: child.finish() | {"seconds": seconds[side]} for side, child in children.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--methods", nargs="+", default=list(PRESETS), choices=list(PRESETS))
@@ -174,9 +227,7 @@ def main() -> None:
     if arguments.generations // arguments.chunk < 2:
         parser.error("--generations must hold at least two chunks (the first is not timed)")
     if arguments.serve:
-        run = pyribs_run if arguments.serve == "pyribs" else qdframe_run
-        result = run(arguments.methods[0], arguments.seeds, arguments.generations, arguments.chunk)
-        print(json.dumps(result))
+        serve(arguments.serve, arguments.methods[0], arguments.seeds, arguments.chunk)
         return
 
     pythons = {"pyribs": ribs_python(arguments.ribs_venv), "qdframe": sys.executable}
@@ -184,8 +235,8 @@ def main() -> None:
     for method in arguments.methods:
         runs = {side: [] for side in pythons}
         for seed in range(arguments.seeds):
-            for side, python in pythons.items():
-                run = child(python, side, method, seed, arguments.generations, arguments.chunk)
+            pair = side_by_side(pythons, method, seed, arguments.generations, arguments.chunk)
+            for side, run in pair.items():
                 runs[side].append(run)
                 print(
                     f"{method} seed {seed} {side:<8} QD score {run['qd_score']:12,.0f}  coverage "
