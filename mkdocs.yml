@@ -28,6 +28,9 @@ nav:
   - Concepts: concepts.md
   - Tasks: tasks.md
   - Configuration: configuration.md
+  - "CMA-ME and CMA-MAE": cma.md
+  - DCRL-MAP-Elites: dcrl.md
+  - "Evaluating offspring yourself: ask and tell": ask-tell.md
   - Studies: studies.md
   - Reproducing the paper:
       - reproducing.md
@@ -43,6 +46,7 @@ nav:
   - Benchmarks:
       - benchmarks.md
       - "Results: speed beside QDax 0.5.0": results/speed.md
+      - "Results: CMA-ME and CMA-MAE beside pyribs and QDax": results/cma-sphere.md
   - API reference:
       - api/index.md
       - Protocols & types: api/protocols.md
