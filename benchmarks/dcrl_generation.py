@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from side_by_side import Child
 
 PRESETS = {"dcrl-me": "pointmaze-authors-dcrl-custom", "pga-me": "pointmaze-authors-pga-custom"}
 DEFAULT_VENV = Path("/root/venv-qdax")
@@ -159,40 +159,6 @@ def serve(chunk: int, centroids: Path, critic_steps: int) -> None:
         print(json.dumps({"seconds": time.perf_counter() - begin}), flush=True)
 
 
-class QDaxChild:
-    """The reference venv's serving process, talked to over its stdin and stdout."""
-
-    def __init__(self, python: Path, chunk: int, centroids: Path, critic_steps: int, log: Path):
-        command = [str(python), __file__, "--serve", "--chunk", str(chunk), "--centroids", str(centroids)]
-        command += ["--critic-steps", str(critic_steps)]
-        self.log = log
-        with log.open("w") as errors:
-            self.process = subprocess.Popen(
-                command,
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                stderr=errors,
-                text=True,
-                env=os.environ | {"PYTHONPATH": ""},
-            )
-        self._read()
-
-    def _read(self) -> dict:
-        line = self.process.stdout.readline()
-        if not line:
-            raise RuntimeError(f"the QDax process ended early:\n{self.log.read_text()[-3000:]}")
-        return json.loads(line)
-
-    def time_chunk(self) -> float:
-        self.process.stdin.write("go\n")
-        self.process.stdin.flush()
-        return self._read()["seconds"]
-
-    def close(self) -> None:
-        self.process.stdin.close()
-        self.process.wait()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--chunk", type=int, default=2, help="generations per timed call")
@@ -213,10 +179,10 @@ def main() -> None:
         return
     import jax
 
-    overrides = (
-        [] if arguments.critic_steps is None else [f"emitter.critic_training_steps={arguments.critic_steps}"]
-    )
-    critic_steps = 3000 if arguments.critic_steps is None else arguments.critic_steps
+    from qdframe.emitters.dcrl_me import DCRL_TD3
+
+    critic_steps = arguments.critic_steps or DCRL_TD3["critic_training_steps"]
+    overrides = [f"emitter.td3.critic_training_steps={critic_steps}"]
     calls, centroids = {}, None
     for method, preset in PRESETS.items():
         started = time.perf_counter()
@@ -236,10 +202,11 @@ def main() -> None:
         scratch = Path(tempfile.mkdtemp(prefix="dcrl-bench-"))
         np.save(scratch / "centroids.npy", centroids)
         started = time.perf_counter()
-        child = QDaxChild(
-            python, arguments.chunk, scratch / "centroids.npy", critic_steps, scratch / "qdax.log"
-        )
-        calls["qdax dcrl-me"] = child.time_chunk
+        command = [str(python), __file__, "--serve", "--chunk", str(arguments.chunk)]
+        command += ["--centroids", str(scratch / "centroids.npy"), "--critic-steps", str(critic_steps)]
+        child = Child(command, scratch / "qdax.log")
+        child.read()  # ready
+        calls["qdax dcrl-me"] = lambda: child.time_chunk()["seconds"]
         print(
             f"qdax dcrl-me (QDax 0.5.0) compiled and warm in {time.perf_counter() - started:.1f} s",
             flush=True,

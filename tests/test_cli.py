@@ -41,10 +41,10 @@ SMALL |= {name.replace("pointmaze-", "pointmaze-pga-"): [*small, *SMALL_TD3] for
 # and their whole run lowers (`test_the_remaining_presets_build_and_their_run_lowers`).
 SMALL |= {name.replace("pointmaze-", "pointmaze-authors-"): small for name, small in SMALL.items()}
 SMALL_DCRL = [
-    "emitter.critic_training_steps=4",
-    "emitter.pg_training_steps=3",
-    "emitter.replay_size=4000",
-    "emitter.critic_hidden=[8]",
+    "emitter.td3.critic_training_steps=4",
+    "emitter.td3.pg_training_steps=3",
+    "emitter.td3.replay_size=4000",
+    "emitter.td3.critic_hidden=[8]",
     "archive.centroids=32",
     "archive.samples=1000",
 ]

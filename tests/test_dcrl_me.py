@@ -30,10 +30,11 @@ BOUNDS = (tuple(QDAX["lower"].tolist()), tuple(QDAX["upper"].tolist()))
 
 def qdax_emitter() -> DCRL:
     """qdframe's defaults at the fixture's sizes: 2 policy-gradient offspring and 3 injected ones."""
-    config = DCRLMEConfig(critic_hidden=(8, 8), transitions_batch=16, pg_training_steps=2)
+    config = DCRLMEConfig(td3={"critic_hidden": (8, 8), "transitions_batch": 16, "pg_training_steps": 2})
     emitter = config.emitter(2, 3, OBS, ACTION, BOUNDS)
-    for name in ("critic_learning_rate", "greedy_learning_rate", "policy_learning_rate", "lengthscale"):
-        assert getattr(config, name) == pytest.approx(float(QDAX[name]))
+    assert config.lengthscale == pytest.approx(float(QDAX["lengthscale"]))
+    for name in ("critic_learning_rate", "greedy_learning_rate", "policy_learning_rate"):
+        assert getattr(config.td3, name) == pytest.approx(float(QDAX[name]))
     for name in ("noise_clip", "policy_noise", "discount", "reward_scale", "soft_tau", "policy_delay"):
         assert getattr(emitter.learner, name) == pytest.approx(float(QDAX[name]))
     return emitter
@@ -42,11 +43,17 @@ def qdax_emitter() -> DCRL:
 def test_the_defaults_are_qdax_dcrl_me_defaults():
     config = DCRLMEConfig()
     assert config.lengthscale == pytest.approx(float(QDAX["default/lengthscale"]))
-    assert config.critic_training_steps == int(QDAX["default/num_critic_training_steps"])
-    assert config.pg_training_steps == int(QDAX["default/num_pg_training_steps"])
-    assert config.transitions_batch == int(QDAX["default/batch_size"])
-    assert config.replay_size == int(QDAX["default/replay_buffer_size"])
-    assert config.critic_hidden == tuple(QDAX["default/critic_hidden_layer_size"].tolist())
+    assert config.td3.critic_training_steps == int(QDAX["default/num_critic_training_steps"])
+    assert config.td3.pg_training_steps == int(QDAX["default/num_pg_training_steps"])
+    assert config.td3.transitions_batch == int(QDAX["default/batch_size"])
+    assert config.td3.replay_size == int(QDAX["default/replay_buffer_size"])
+    assert config.td3.critic_hidden == tuple(QDAX["default/critic_hidden_layer_size"].tolist())
+    # a td3 section changes QDax's DCRL defaults, not the paper's TD3 ones
+    assert (
+        DCRLMEConfig(td3={"critic_hidden": [8]}).td3.critic_training_steps == config.td3.critic_training_steps
+    )
+    with pytest.raises(ValueError, match="td3.train_on_init: not used by dcrl-me"):
+        DCRLMEConfig(td3={"train_on_init": True})
     # QDax's DCRLMEConfig: 128 GA, 64 policy-gradient and 64 injected offspring of 256.
     assert config.shares(256) == (64, 64, 128)
     assert lookup("emitters", "dcrl-me") is DCRLMEConfig
@@ -206,14 +213,14 @@ def test_actor_injection_matches_qdax():
 
 
 def tiny_config(**options) -> DCRLMEConfig:
-    settings = dict(
+    learning = dict(
         critic_hidden=(16, 16),
         replay_size=2048,
         transitions_batch=32,
         critic_training_steps=4,
         pg_training_steps=3,
-        descriptor_bounds=((-1.0, -1.0), (1.0, 1.0)),
     )
+    settings = dict(td3=learning, descriptor_bounds=((-1.0, -1.0), (1.0, 1.0)))
     return DCRLMEConfig(**(settings | options))
 
 
@@ -387,10 +394,12 @@ def test_a_dcrl_map_elites_run_improves_within_a_few_generations():
             "archive": {"name": "cvt", "centroids": 64, "samples": 2000},
             "emitter": {
                 "name": "dcrl-me",
-                "critic_hidden": [16, 16],
-                "critic_training_steps": 50,
-                "pg_training_steps": 20,
-                "replay_size": 20000,
+                "td3": {
+                    "critic_hidden": [16, 16],
+                    "critic_training_steps": 50,
+                    "pg_training_steps": 20,
+                    "replay_size": 20000,
+                },
                 "reward_offset": 2.3431,
             },
             "batch_size": 16,

@@ -62,17 +62,16 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int, PyTree
-from pydantic import Field, PositiveFloat, PositiveInt, model_validator
+from pydantic import Field, PositiveFloat, field_validator, model_validator
 
 from ..core.config import EmitterConfig
 from ..core.protocols import Archive, Env
 from ..core.types import Evaluation, Genotypes, Key
-from ..nn.layers import Init, linear
-from ..nn.optimise import adam
+from ..nn.layers import linear
 from ..nn.replay import ReplayBuffer, Transitions
 from .iso_line import IsoLineConfig
 from .mixture import Mixture
-from .td3 import TD3, TD3State, TwinCritic
+from .td3 import TD3, TD3Config, TD3State, TwinCritic
 
 
 def similarity(
@@ -326,24 +325,13 @@ def filled_rows(filled: Bool[Array, " niche"], n: int, *, key: Key) -> Int[Array
     return jax.random.choice(key, filled.shape[0], (n,), p=weights / jnp.sum(weights))
 
 
-LEARNING_RATES = ("critic_learning_rate", "greedy_learning_rate", "policy_learning_rate")
-TD3_FIELDS = (
-    "critic_hidden",
-    "replay_size",
-    "noise_clip",
-    "policy_noise",
-    "discount",
-    "reward_scale",
-    "transitions_batch",
-    "soft_tau",
-    "critic_training_steps",
-    "pg_training_steps",
-    "policy_delay",
-    "target_update",
-    "greedy_batch",
-    "truncation",
-    "critic_init",
-)
+DCRL_TD3 = {
+    "critic_hidden": (256, 256),
+    "transitions_batch": 100,
+    "critic_training_steps": 3000,
+    "pg_training_steps": 150,
+}
+"""Where QDax 0.5.0's ``DCRLMEConfig`` departs from the paper's TD3 (table 4, `TD3Config`'s defaults)."""
 
 
 class DCRLMEConfig(EmitterConfig):
@@ -351,10 +339,11 @@ class DCRLMEConfig(EmitterConfig):
 
     Of a batch of ``B``, ``int(proportion_pg * B)`` offspring are policy-gradient ones,
     ``int(proportion_ai * B)`` actor-injected and the rest the GA's (QDax's defaults:
-    64, 64 and 128 of 256). The learning options are QDax 0.5.0's ``DCRLMEConfig``
-    defaults under qdframe's names (`TD3Config`'s): ``transitions_batch`` is its
-    ``batch_size``, ``greedy_learning_rate`` its ``actor_learning_rate``. The options
-    after ``policy_delay`` are `TD3Config`'s, at QDax's behaviour.
+    64, 64 and 128 of 256). ``td3`` holds the learning options, `TD3Config`'s, at QDax
+    0.5.0's ``DCRLMEConfig`` defaults (`DCRL_TD3` where they differ from the paper's
+    TD3): ``transitions_batch`` is QDax's ``batch_size``, ``greedy_learning_rate`` its
+    ``actor_learning_rate``. ``td3.train_on_init`` and ``td3.greedy_start`` stay at
+    their defaults: the conditioned actor starts afresh and nothing trains on ``init``.
     """
 
     name: Literal["dcrl-me"] = "dcrl-me"
@@ -370,25 +359,14 @@ class DCRLMEConfig(EmitterConfig):
         default=0.0, description="added to every reward the critic learns (QDax: 2.3431 on Point-Maze)"
     )
     clip_rewards: bool = Field(default=True, description="offset rewards below 0 count as 0, as in QDax")
-    critic_hidden: tuple[PositiveInt, ...] = Field(default=(256, 256), min_length=1)
-    replay_size: PositiveInt = 1_000_000
-    critic_learning_rate: PositiveFloat = 3e-4
-    greedy_learning_rate: PositiveFloat = 3e-4
-    policy_learning_rate: PositiveFloat = 1e-3
-    noise_clip: float = Field(default=0.5, ge=0.0)
-    policy_noise: float = Field(default=0.2, ge=0.0)
-    discount: float = Field(default=0.99, ge=0.0, le=1.0)
-    reward_scale: PositiveFloat = 1.0
-    transitions_batch: PositiveInt = 100
-    soft_tau: float = Field(default=0.005, gt=0.0, le=1.0)
-    critic_training_steps: PositiveInt = 3000
-    pg_training_steps: PositiveInt = 150
-    policy_delay: PositiveInt = 2
-    target_update: Literal["every-critic-step", "delayed"] = "every-critic-step"
-    greedy_batch: Literal["separate", "shared"] = "separate"
-    truncation: Literal["mask", "bootstrap"] = "mask"
-    critic_init: Init = "lecun-uniform"
+    td3: TD3Config = Field(default_factory=lambda: TD3Config(**DCRL_TD3))
     iso_line: IsoLineConfig = Field(default_factory=lambda: IsoLineConfig(iso_sigma=0.005, line_sigma=0.05))
+
+    @field_validator("td3", mode="before")
+    @classmethod
+    def _over_dcrl_defaults(cls, td3: object) -> object:
+        """A ``td3`` section changes QDax's DCRL defaults, not the paper's TD3 ones it would start from."""
+        return DCRL_TD3 | td3 if isinstance(td3, dict) else td3
 
     @model_validator(mode="after")
     def _shares_and_bounds(self) -> DCRLMEConfig:
@@ -407,6 +385,11 @@ class DCRLMEConfig(EmitterConfig):
                 raise ValueError(
                     f"descriptor_bounds: need lower < upper, coordinate by coordinate, got {lower}, {upper}"
                 )
+        unused = [name for name in ("train_on_init", "greedy_start") if name in self.td3.model_fields_set]
+        if unused:
+            raise ValueError(
+                f"td3.{', td3.'.join(unused)}: not used by dcrl-me, whose conditioned actor starts afresh"
+            )
         return self
 
     def shares(self, batch_size: int) -> tuple[int, int, int]:
@@ -447,19 +430,8 @@ class DCRLMEConfig(EmitterConfig):
     ) -> DCRL:
         """The conditioned emitter alone, for tasks of these sizes and a descriptor within ``bounds``."""
         lower, upper = (jnp.asarray(side, jnp.float32) for side in bounds)
-        learner = TD3(
-            batch_size=pg_batch,
-            observation_size=observation_size + lower.shape[0],
-            action_size=action_size,
-            critic_optimiser=adam(self.critic_learning_rate),
-            greedy_optimiser=adam(self.greedy_learning_rate),
-            policy_optimiser=adam(self.policy_learning_rate),
-            train_on_init=False,
-            greedy_start="first-genotype",
-            **self.model_dump(include=set(TD3_FIELDS)),
-        )
         return DCRL(
-            learner=learner,
+            learner=self.td3.emitter(pg_batch, observation_size + lower.shape[0], action_size),
             lower=lower,
             upper=upper,
             pg_batch=pg_batch,

@@ -11,7 +11,7 @@ emitter:
   name: dcrl-me
   proportion_pg: 0.25
   proportion_ai: 0.25
-  critic_hidden: [64, 64]
+  td3: {critic_hidden: [64, 64]}
   reward_offset: 2.3431
   iso_line: {iso_sigma: 0.005, line_sigma: 0.05}
 batch_size: 128
