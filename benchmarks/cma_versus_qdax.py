@@ -69,11 +69,12 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+from side_by_side import Child, commit, venv_python
 
 HERE = Path(__file__).resolve().parent
 RECORD = HERE / "cma_versus_qdax.jsonl"
@@ -173,43 +174,14 @@ def serve(side: str, seed: int, chunk: int) -> None:
         print(json.dumps(metrics | {"seconds": time.perf_counter() - begin}), flush=True)
 
 
-class Child:
-    """One side's serving process for one seed, talked to over its stdin and stdout."""
-
-    def __init__(self, python: str, side: str, seed: int, chunk: int, logs: Path):
-        command = [python, __file__, "--serve", side, "--seeds", str(seed), "--chunk", str(chunk)]
-        # Its stderr (QDax's import warnings, JAX's notices) stays out of the table, shown if it fails.
-        self.errors = logs / f"{side}-{seed}.log"
-        with self.errors.open("w") as errors:
-            self.process = subprocess.Popen(
-                command,
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                stderr=errors,
-                text=True,
-                env=os.environ | {"PYTHONPATH": ""},
-            )
-
-    def read(self) -> dict:
-        line = self.process.stdout.readline()
-        if not line:
-            tail = self.errors.read_text()[-3000:]
-            raise RuntimeError(f"a child process ended early: {' '.join(self.process.args)}\n{tail}")
-        return json.loads(line)
-
-    def time_chunk(self) -> dict:
-        self.process.stdin.write("go\n")
-        self.process.stdin.flush()
-        return self.read()
-
-    def close(self) -> None:
-        self.process.stdin.close()
-        self.process.wait()
-
-
 def run_seed(pythons: dict[str, str], seed: int, generations: int, chunk: int, logs: Path) -> dict:
     """Both sides for ``seed``, their timed chunks taken in turns; per side its run's record."""
-    children = {side: Child(pythons[side], side, seed, chunk, logs) for side in SIDES}  # compile together
+
+    def child(side: str) -> Child:
+        command = [pythons[side], __file__, "--serve", side, "--seeds", str(seed), "--chunk", str(chunk)]
+        return Child(command, logs / f"{side}-{seed}.log")
+
+    children = {side: child(side) for side in SIDES}  # compile together
     runs = {}
     for side, child in children.items():
         ready = child.read()
@@ -222,25 +194,6 @@ def run_seed(pythons: dict[str, str], seed: int, generations: int, chunk: int, l
     for child in children.values():
         child.close()
     return runs
-
-
-def reference_python(venv: Path) -> str:
-    """The reference venv's python, building the venv from the pinned requirements if it is missing."""
-    python = venv / "bin" / "python"
-    if not python.exists():
-        print(f"building the QDax 0.5.0 reference venv at {venv} (once; a few minutes)", flush=True)
-        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-        pip = [str(python), "-m", "pip", "install", "--quiet", "--no-deps", "-r", str(REQUIREMENTS)]
-        subprocess.run(pip, check=True)
-    return str(python)
-
-
-def commit() -> str:
-    """The checkout's commit, with ``+dirty`` when tracked files but the record differ from it."""
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE)
-    others = ["git", "diff", "--quiet", "HEAD", "--", ".", f":!{RECORD.relative_to(HERE.parent)}"]
-    dirty = subprocess.run(others, cwd=HERE.parent).returncode != 0
-    return head.stdout.strip() + ("+dirty" if dirty else "")
 
 
 def per_generation(run: dict, chunk: int) -> float:
@@ -270,7 +223,10 @@ def main() -> None:
 
     import tempfile
 
-    pythons = {"qdframe": sys.executable, "qdax": reference_python(arguments.qdax_venv)}
+    pythons = {
+        "qdframe": sys.executable,
+        "qdax": venv_python(arguments.qdax_venv, REQUIREMENTS, "QDax 0.5.0 reference"),
+    }
     chunk, generations = arguments.chunk, arguments.generations
     load_before = os.getloadavg()
     began = time.perf_counter()
@@ -295,7 +251,7 @@ def main() -> None:
     )
     print(
         f"\nCMA-ME, sphere 100-d, {generations} generations of {EMITTERS} x {BATCH} (chunks of {chunk}, "
-        f"the first untimed), {commit()}, {platform.machine()} {os.cpu_count()} cores, load average "
+        f"the first untimed), {commit(RECORD)}, {platform.machine()} {os.cpu_count()} cores, load average "
         f"{load_before[0]:.1f} before, {load_after[0]:.1f} after, {minutes:.1f} min"
     )
     print(f"{'':<16}{'qdframe':>22}{'QDax 0.5.0':>22}{'ratio':>8}")
@@ -317,7 +273,7 @@ def main() -> None:
                 for seed, run in enumerate(runs[side]):
                     line = {
                         "date": date,
-                        "commit": commit(),
+                        "commit": commit(RECORD),
                         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
                         "load_average": [round(load_before[0], 2), round(load_after[0], 2)],
                         "library": side,

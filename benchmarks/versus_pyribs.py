@@ -34,12 +34,13 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+from side_by_side import Child, commit, venv_python
 
 HERE = Path(__file__).resolve().parent
 RECORD = HERE / "versus_pyribs.jsonl"
@@ -144,73 +145,27 @@ def serve(side: str, method: str, seed: int, chunk: int) -> None:
     print(json.dumps(outcome()), flush=True)
 
 
-class Child:
-    """One library's run in its own process, driven chunk by chunk over its stdin."""
-
-    def __init__(self, python: str, side: str, method: str, seed: int, chunk: int):
-        command = [python, __file__, "--serve", side, "--methods", method, "--seeds", str(seed)]
-        command += ["--chunk", str(chunk)]
-        self.errors = tempfile.TemporaryFile("w+")  # noqa: SIM115 - open while the child runs
-        self.process = subprocess.Popen(
-            command,
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=self.errors,
-            text=True,
-            env=os.environ | {"PYTHONPATH": ""},
-        )
-        self._read()
-
-    def _read(self) -> dict:
-        line = self.process.stdout.readline()
-        if not line:
-            self.errors.seek(0)
-            raise RuntimeError(f"{' '.join(self.process.args)} ended early:\n{self.errors.read()[-3000:]}")
-        return json.loads(line)
-
-    def time_chunk(self) -> float:
-        self.process.stdin.write("go\n")
-        self.process.stdin.flush()
-        return self._read()["seconds"]
-
-    def finish(self) -> dict:
-        self.process.stdin.close()
-        outcome = self._read()
-        self.process.wait()
-        return outcome
-
-
-def ribs_python(venv: Path) -> str:
-    """The pyribs venv's python, building the venv from the pinned requirements if it is missing."""
-    python = venv / "bin" / "python"
-    if not python.exists():
-        print(f"building the pyribs venv at {venv} (once; a minute)", flush=True)
-        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-        pip = [str(python), "-m", "pip", "install", "--quiet", "--no-deps", "-r", str(REQUIREMENTS)]
-        subprocess.run(pip, check=True)
-    return str(python)
-
-
-def commit() -> str:
-    """The checkout's commit, with ``+dirty`` when tracked files but the record differ from it."""
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE)
-    others = ["git", "diff", "--quiet", "HEAD", "--", ".", f":!{RECORD.relative_to(HERE.parent)}"]
-    dirty = subprocess.run(others, cwd=HERE.parent).returncode != 0
-    return head.stdout.strip() + ("+dirty" if dirty else "")
-
-
 def per_generation(run: dict, chunk: int) -> float:
     """Median seconds per generation over the chunks after the first."""
     return statistics.median(run["seconds"][1:]) / chunk
 
 
-def side_by_side(pythons: dict[str, str], method: str, seed: int, generations: int, chunk: int) -> dict:
+def side_by_side(
+    pythons: dict[str, str], method: str, seed: int, generations: int, chunk: int, logs: Path
+) -> dict:
     """Both libraries' runs of ``method`` and ``seed``, alive together and taking turns chunk by chunk."""
-    children = {side: Child(python, side, method, seed, chunk) for side, python in pythons.items()}
+
+    def child(side: str, python: str) -> Child:
+        command = [python, __file__, "--serve", side, "--methods", method, "--seeds", str(seed)]
+        return Child([*command, "--chunk", str(chunk)], logs / f"{side}-{method}-{seed}.log")
+
+    children = {side: child(side, python) for side, python in pythons.items()}
+    for child_process in children.values():
+        child_process.read()  # ready
     seconds: dict[str, list[float]] = {side: [] for side in children}
     for _ in range(generations // chunk):
         for side, child in children.items():
-            seconds[side].append(child.time_chunk())
+            seconds[side].append(child.time_chunk()["seconds"])
     return {side: child.finish() | {"seconds": seconds[side]} for side, child in children.items()}
 
 
@@ -230,12 +185,16 @@ def main() -> None:
         serve(arguments.serve, arguments.methods[0], arguments.seeds, arguments.chunk)
         return
 
-    pythons = {"pyribs": ribs_python(arguments.ribs_venv), "qdframe": sys.executable}
+    pythons = {
+        "pyribs": venv_python(arguments.ribs_venv, REQUIREMENTS, "pyribs 0.12.2"),
+        "qdframe": sys.executable,
+    }
+    logs = Path(tempfile.mkdtemp(prefix="versus-pyribs-"))
     records = []
     for method in arguments.methods:
         runs = {side: [] for side in pythons}
         for seed in range(arguments.seeds):
-            pair = side_by_side(pythons, method, seed, arguments.generations, arguments.chunk)
+            pair = side_by_side(pythons, method, seed, arguments.generations, arguments.chunk, logs)
             for side, run in pair.items():
                 runs[side].append(run)
                 print(
@@ -246,7 +205,7 @@ def main() -> None:
                 records.append(
                     {
                         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-                        "commit": commit(),
+                        "commit": commit(RECORD),
                         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
                         "library": side,
                         "version": run["version"],
@@ -259,7 +218,8 @@ def main() -> None:
                         "seconds": run["seconds"],
                     }
                 )
-        print(f"\n{method}, {arguments.generations} generations, seeds 0-{arguments.seeds - 1} ({commit()})")
+        seeds = f"seeds 0-{arguments.seeds - 1}"
+        print(f"\n{method}, {arguments.generations} generations, {seeds} ({commit(RECORD)})")
         print(f"{'':<22}{'qdframe':>20}{'pyribs 0.12.2':>20}{'ratio':>8}")
         for label, measure in (
             ("QD score", lambda run: run["qd_score"]),

@@ -36,12 +36,13 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+from side_by_side import Child, commit, venv_python
 
 from timing import random_rollout
 
@@ -196,62 +197,6 @@ def serve(side: str, config: str, chunk: int, tessellations: Path, devices: str)
         print(json.dumps({"seconds": time.perf_counter() - begin}), flush=True)
 
 
-class Child:
-    """One side's serving process, talked to over its stdin and stdout."""
-
-    def __init__(self, python: str, side: str, config: str, chunk: int, tessellations: Path, devices: str):
-        command = [python, __file__, "--serve", side, "--configs", config, "--chunk", str(chunk)]
-        command += ["--tessellations", str(tessellations), "--devices", devices]
-        environment = os.environ | {"PYTHONPATH": ""}
-        # Its stderr (QDax's import warnings, JAX's notices) stays out of the table, shown if it fails.
-        self.errors = tessellations.with_suffix(f".{side}.log")
-        with self.errors.open("w") as errors:
-            self.process = subprocess.Popen(
-                command,
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                stderr=errors,
-                text=True,
-                env=environment,
-            )
-        self.ready = self._read()
-
-    def _read(self) -> dict:
-        line = self.process.stdout.readline()
-        if not line:
-            tail = self.errors.read_text()[-3000:]
-            raise RuntimeError(f"a child process ended early: {' '.join(self.process.args)}\n{tail}")
-        return json.loads(line)
-
-    def time_chunk(self) -> float:
-        self.process.stdin.write("go\n")
-        self.process.stdin.flush()
-        return self._read()["seconds"]
-
-    def close(self) -> None:
-        self.process.stdin.close()
-        self.process.wait()
-
-
-def reference_python(venv: Path) -> str:
-    """The reference venv's python, building the venv from the pinned requirements if it is missing."""
-    python = venv / "bin" / "python"
-    if not python.exists():
-        print(f"building the QDax 0.5.0 reference venv at {venv} (once; a few minutes)", flush=True)
-        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-        pip = [str(python), "-m", "pip", "install", "--quiet", "--no-deps", "-r", str(REQUIREMENTS)]
-        subprocess.run(pip, check=True)
-    return str(python)
-
-
-def commit() -> str:
-    """The checkout's commit, with ``+dirty`` when tracked files but the record differ from it."""
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE)
-    others = ["git", "diff", "--quiet", "HEAD", "--", ".", f":!{RECORD.relative_to(HERE.parent)}"]
-    dirty = subprocess.run(others, cwd=HERE.parent).returncode != 0
-    return head.stdout.strip() + ("+dirty" if dirty else "")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=list(PRESETS), choices=[*PRESETS, *STEPS])
@@ -273,28 +218,31 @@ def main() -> None:
         )
         return
 
-    qdax_python = reference_python(arguments.qdax_venv)
+    qdax_python = venv_python(arguments.qdax_venv, REQUIREMENTS, "QDax 0.5.0 reference")
     children: dict[tuple[str, str], Child] = {}
+    readies: dict[tuple[str, str], dict] = {}
     with tempfile.TemporaryDirectory() as scratch:
         for config in arguments.configs:
             chunk = arguments.chunk or CHUNKS[config]
             tessellations = Path(scratch) / f"{config}.npz"
             for side, python in (("qdframe", sys.executable), ("qdax", qdax_python)):
-                children[config, side] = Child(python, side, config, chunk, tessellations, arguments.devices)
-                ready = children[config, side].ready
+                command = [python, __file__, "--serve", side, "--configs", config, "--chunk", str(chunk)]
+                command += ["--tessellations", str(tessellations), "--devices", arguments.devices]
+                children[config, side] = Child(command, tessellations.with_suffix(f".{side}.log"))
+                ready = readies[config, side] = children[config, side].read()
                 print(
                     f"{config:<15}{side:<9}ready: JAX {ready['jax']}, {ready['compile_s']:.0f} s", flush=True
                 )
         times: dict[tuple[str, str], list[float]] = {name: [] for name in children}
         for _ in range(arguments.rounds):
             for name, child in children.items():
-                times[name].append(child.time_chunk() / (arguments.chunk or CHUNKS[name[0]]))
+                times[name].append(child.time_chunk()["seconds"] / (arguments.chunk or CHUNKS[name[0]]))
         for child in children.values():
             child.close()
 
     print(
         f"\nseconds per generation (physics: per rollout of {ROLLOUT[0]} x {ROLLOUT[1]} steps), median of "
-        f"{arguments.rounds} rounds taken in turns ({commit()}; "
+        f"{arguments.rounds} rounds taken in turns ({commit(RECORD)}; "
         f"qdframe on {arguments.devices} device(s))"
     )
     print(f"{'config':<15}{'qdframe':>10}{'QDax 0.5.0':>12}{'ratio':>8}{'ratio range':>16}")
@@ -310,13 +258,13 @@ def main() -> None:
         records.append(
             {
                 "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-                "commit": commit(),
+                "commit": commit(RECORD),
                 "machine": f"{platform.machine()}, {os.cpu_count()} cores",
                 "config": config,
                 "chunk": arguments.chunk or CHUNKS[config],
                 "qdframe_devices": arguments.devices,
                 "rounds": arguments.rounds,
-                "jax": {side: children[config, side].ready["jax"] for side in ("qdframe", "qdax")},
+                "jax": {side: readies[config, side]["jax"] for side in ("qdframe", "qdax")},
                 "qdframe_s": ours,
                 "qdax_s": theirs,
                 "ratio": ratio,
