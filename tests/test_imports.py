@@ -1,4 +1,4 @@
-"""Importing qdframe leaves the process as it was: matplotlib's backend, pyplot, and stdout."""
+"""Importing qdframe leaves the process as it was: matplotlib's backend, pyplot, stdout, no JAX backend."""
 
 import subprocess
 import sys
@@ -33,3 +33,15 @@ def test_plotting_keeps_the_users_backend_and_never_imports_pyplot():
 def test_importing_qdframe_prints_nothing():
     """Brax's import of mujoco's MJX prints two lines about NVIDIA's Warp; qdframe drops them."""
     assert _python("import qdframe; import brax.envs").stdout == ""
+
+
+@pytest.mark.slow
+def test_importing_qdframe_and_every_component_starts_no_jax_backend():
+    """A run over several processes calls ``jax.distributed.initialize`` after importing qdframe."""
+    code = (
+        "import jax._src.xla_bridge as bridge, qdframe\n"
+        "from qdframe.core.registry import GROUPS, components\n"
+        "[components(group) for group in GROUPS]\n"
+        "print(bool(bridge._backends))"
+    )
+    assert _python(code).stdout.split() == ["False"]

@@ -49,16 +49,15 @@ import contextlib
 import functools
 import math
 from collections.abc import Iterator
+from types import ModuleType
 from typing import ClassVar, Literal
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from evosax.algorithms import CMA_ES
-from evosax.algorithms.distribution_based.cma_es import Params, State, eigen_decomposition
 from jax.flatten_util import ravel_pytree
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, Bool, Float, Int, PyTree
 from pydantic import Field, PositiveInt
 
 from ..core.config import EmitterConfig, TaskKind
@@ -75,6 +74,17 @@ AREA_LIMIT = 1e-11
 """Restart when ``sigma * sqrt(largest eigenvalue of C)`` falls below this."""
 FLAT_LIMIT = 1e-12
 """Restart when the best and worst ranking values of a batch are this close."""
+
+
+def _evosax() -> ModuleType:
+    """evosax's CMA-ES module, imported on first use.
+
+    Importing evosax starts JAX's backend, which a run over several processes must
+    leave to ``jax.distributed.initialize``; so importing qdframe must not import it.
+    """
+    from evosax.algorithms.distribution_based import cma_es
+
+    return cma_es
 
 
 @contextlib.contextmanager
@@ -131,7 +141,7 @@ def recombination_weights(parents: Int[Array, ""], population: int) -> Float[Arr
     return raw / jnp.maximum(jnp.sum(raw), jnp.finfo(jnp.float32).tiny)
 
 
-def cma_es_params(parents: Int[Array, ""], population: int, dim: int, sigma0: float) -> Params:
+def cma_es_params(parents: Int[Array, ""], population: int, dim: int, sigma0: float) -> PyTree:
     """evosax's CMA-ES ``Params`` for ``parents`` parents of ``population`` offspring in ``dim`` dimensions.
 
     The weights are `recombination_weights` (no negative ones); ``mu_eff`` and
@@ -155,7 +165,7 @@ def cma_es_params(parents: Int[Array, ""], population: int, dim: int, sigma0: fl
     c_std = (mu_eff + 2) / (n + mu_eff + 5)  # Eq. (55)
     d_std = 1 + 2 * jnp.maximum(0.0, jnp.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_std  # Eq. (55)
     chi_n = math.sqrt(n) * (1.0 - 1.0 / (4.0 * n) + 1.0 / (21.0 * n_sq**2))
-    return Params(
+    return _evosax().Params(
         std_init=jnp.asarray(sigma0, jnp.float32),
         std_min=0.0,
         std_max=1e8,
@@ -198,10 +208,10 @@ def ranking_values(
 
 
 @functools.cache
-def _strategy(population: int, dim: int) -> CMA_ES:
+def _strategy(population: int, dim: int) -> object:
     """evosax's CMA-ES for flat vectors (one per shape, so its jitted ``tell`` is traced once per shape)."""
     with evosax_numerics(), jax.ensure_compile_time_eval():
-        strategy = CMA_ES(population_size=population, solution=np.zeros(dim, np.float32))
+        strategy = _evosax().CMA_ES(population_size=population, solution=np.zeros(dim, np.float32))
     strategy.use_negative_weights = False
     return strategy
 
@@ -300,12 +310,12 @@ class CMAES(eqx.Module):
 
     def _update_one(
         self,
-        search: State,
+        search: PyTree,
         population: Float[Array, "population dim"],
         status: Int[Array, " population"],
         improvement: Float[Array, " population"],
         fitness: Float[Array, " population"],
-    ) -> State:
+    ) -> PyTree:
         """One instance's CMA-ES update by evosax with this generation's parents (none: unchanged)."""
         dim = population.shape[1]
         admitted = jnp.sum(status > 0)
@@ -326,13 +336,13 @@ class CMAES(eqx.Module):
 
     def _restart_one(
         self,
-        search: State,
+        search: PyTree,
         restarts: Int[Array, ""],
         status: Int[Array, " population"],
         improvement: Float[Array, " population"],
         fitness: Float[Array, " population"],
         start: Float[Array, " dim"],
-    ) -> tuple[State, Int[Array, ""]]:
+    ) -> tuple[PyTree, Int[Array, ""]]:
         """One instance at ``start`` afresh where CMA-ES's stop tests (or the restart rule) say so."""
         admitted = jnp.sum(status > 0)
         order = ranking_order(status, improvement, fitness, self.ranking)
@@ -350,10 +360,10 @@ class CMAES(eqx.Module):
         return search, restarts + stop.astype(restarts.dtype)
 
 
-def _decomposed(search: State) -> State:
+def _decomposed(search: PyTree) -> PyTree:
     """``search`` with ``C`` eigendecomposed by evosax (symmetrised, clipped, loaded) into ``B``, ``D``."""
     with evosax_numerics():
-        C, B, D = eigen_decomposition(search.C)
+        C, B, D = _evosax().eigen_decomposition(search.C)
     return search.replace(C=C, B=B, D=D)
 
 
@@ -367,17 +377,17 @@ def _flat(genotypes: Genotypes) -> Float[Array, "batch dim"]:
     return jax.vmap(lambda genotype: ravel_pytree(genotype)[0])(genotypes)
 
 
-def _finite(search: State) -> Bool[Array, ""]:
+def _finite(search: PyTree) -> Bool[Array, ""]:
     """Whether the distribution (mean, step size, paths, covariance) is finite."""
     parts = (search.mean, search.std, search.p_std, search.p_c, search.C, search.D)
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(part)) for part in parts]))
 
 
-def _fresh(start: Float[Array, " dim"], sigma0: float) -> State:
+def _fresh(start: Float[Array, " dim"], sigma0: float) -> PyTree:
     """A CMA-ES at ``start`` with step size ``sigma0``, identity covariance, zero paths."""
     dim = start.shape[0]
     eye = jnp.eye(dim, dtype=start.dtype)
-    return State(
+    return _evosax().State(
         mean=start,
         std=jnp.asarray(sigma0, start.dtype),
         p_std=jnp.zeros_like(start),
@@ -391,9 +401,9 @@ def _fresh(start: Float[Array, " dim"], sigma0: float) -> State:
     )
 
 
-def _as_evosax(state: CMAESState) -> State:
+def _as_evosax(state: CMAESState) -> PyTree:
     """evosax's ``State`` of every instance (its best-so-far fields unused: nan and inf)."""
-    return State(
+    return _evosax().State(
         mean=state.mean,
         std=state.std,
         p_std=state.p_std,
@@ -407,7 +417,7 @@ def _as_evosax(state: CMAESState) -> State:
     )
 
 
-def _from_evosax(search: State, restarts: Int[Array, " instance"], tells: Int[Array, ""]) -> CMAESState:
+def _from_evosax(search: PyTree, restarts: Int[Array, " instance"], tells: Int[Array, ""]) -> CMAESState:
     """The emitter's state from every instance's evosax ``State``, restart count and the tells so far."""
     return CMAESState(
         mean=search.mean,
