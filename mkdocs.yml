@@ -41,6 +41,8 @@ nav:
       - "Results: occupancy over K rollouts in a noisy Point-Maze": results/noisy-pointmaze/report.md
       - "Results: earth mover's niching": results/emd-pointmaze/report.md
       - "Results: a prior for the bins": results/bin-prior/report.md
+      - "Results: DCRL-ME against PGA-ME": results/dcrl-pointmaze.md
+      - "Report: DCRL-ME against PGA-ME": results/dcrl-pointmaze/report.md
   - Reports: reports.md
   - Scaling: scaling.md
   - Benchmarks:
