@@ -94,6 +94,7 @@ def test_the_function_scorer_reports_measurements_that_the_descriptor_returns():
     np.testing.assert_array_equal(descriptors, expected[1])
 
 
+@pytest.mark.slow
 def test_step_is_ask_evaluate_tell_and_tell_refuses_a_learned_descriptor():
     assembly = Experiment.model_validate(TASK | {"emitter": {"name": "iso-line"}}).build()
     qd, state = assembly.algorithm, assembly.state

@@ -251,6 +251,7 @@ def sphere_run(em: CMAES, archive: GridArchive, state: CMAESState, generations: 
     return jax.lax.scan(generation, state, jax.random.split(jax.random.key(3), generations))
 
 
+@pytest.mark.slow
 def test_one_instance_finds_the_optimum_of_a_10d_sphere():
     em = emitter(10, instances=1, ranking="improvement", selection="mu", restart="basic")
     archive, state = started(em, np.full((1, 10), 3.0, np.float32))
@@ -262,6 +263,7 @@ def test_one_instance_finds_the_optimum_of_a_10d_sphere():
     assert int(restarts[reached[0]]) == 0
 
 
+@pytest.mark.slow
 def test_it_runs_inside_a_mixture_beside_iso_line():
     cma = emitter(6, instances=2)
     iso = IsoLine(batch_size=4, **defaults(IsoLineConfig, "iso_sigma", "line_sigma"))
@@ -279,6 +281,7 @@ def test_it_runs_inside_a_mixture_beside_iso_line():
     assert np.all(np.isfinite(state[0].mean))
 
 
+@pytest.mark.slow
 def test_an_mlp_policy_genotype_round_trips():
     options = defaults(MLPConfig, "activation", "init")
     policies = eqx.filter_vmap(lambda k: MLPPolicy(3, 2, (4,), **options, key=k))(

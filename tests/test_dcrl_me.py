@@ -300,6 +300,7 @@ def test_actor_injection_is_the_conditioned_actor_at_its_target(setting):
     assert state.learner.actor.layers[0].weight.shape == (8, 4)
 
 
+@pytest.mark.slow
 def test_tell_stores_aimed_transitions_trains_and_plans_again(setting):
     emitter, archive, _, state = setting
     offspring = emitter.ask(state, archive, key=jax.random.key(1))
