@@ -68,7 +68,7 @@ from ..core.config import EmitterConfig
 from ..core.protocols import Archive, Env
 from ..core.types import Evaluation, Genotypes, Key
 from ..nn.layers import linear
-from ..nn.replay import ReplayBuffer, Transitions
+from ..nn.replay import Transitions
 from .iso_line import IsoLineConfig
 from .mixture import Mixture
 from .td3 import TD3, TD3Config, TD3State, TwinCritic
@@ -163,25 +163,8 @@ class DCRL(eqx.Module):
         template = jax.tree.map(lambda leaf: leaf[0], evaluation.genotypes)
         input_layer(template, self.observation_size)
         critic_key, actor_key, plan_key = jax.random.split(key, 3)
-        learner = self.learner
-        critic = TwinCritic(
-            learner.observation_size,
-            learner.action_size,
-            learner.critic_hidden,
-            init=learner.critic_init,
-            key=critic_key,
-        )
         actor = self.conditioned_actor(template, key=actor_key)
-        state = TD3State(
-            critic=critic,
-            target_critic=jax.tree.map(jnp.copy, critic),
-            actor=actor,
-            target_actor=jax.tree.map(jnp.copy, actor),
-            critic_optimizer=learner.critic_optimiser.init(critic),
-            actor_optimizer=learner.greedy_optimiser.init(actor),
-            buffer=ReplayBuffer(learner.replay_size, learner.observation_size, learner.action_size),
-            steps=jnp.zeros((), jnp.int32),
-        )
+        state = self.learner.fresh_state(actor, critic_key=critic_key)
         state = self.store(state, evaluation, evaluation.descriptors)
         parents, targets = self.plan(archive, key=plan_key)
         return DCRLState(learner=state, parents=parents, targets=targets)

@@ -204,14 +204,22 @@ class TD3(eqx.Module):
         With ``train_on_init``, the critics then train on them as after any generation.
         """
         critic_key, actor_key, train_key = jax.random.split(key, 3)
-        critic = TwinCritic(
-            self.observation_size, self.action_size, self.critic_hidden, init=self.critic_init, key=critic_key
-        )
         if self.greedy_start == "first-genotype":
             actor = jax.tree.map(lambda leaf: leaf[0], evaluation.genotypes)
         else:
             actor = jax.tree.map(lambda leaf: leaf[0], archive.sample(1, key=actor_key))
-        state = TD3State(
+        state = self._store(self.fresh_state(actor, critic_key=critic_key), evaluation.rollout)
+        return self.train(state, train_key) if self.train_on_init else state
+
+    def fresh_state(self, actor: PyTree, *, critic_key: Key) -> TD3State:
+        """A state with critics drawn from ``critic_key``, ``actor`` as the greedy actor, an empty buffer.
+
+        Targets are copies, optimisers fresh, no step taken: where `init` starts, and DCRL's too.
+        """
+        critic = TwinCritic(
+            self.observation_size, self.action_size, self.critic_hidden, init=self.critic_init, key=critic_key
+        )
+        return TD3State(
             critic=critic,
             target_critic=jax.tree.map(jnp.copy, critic),
             actor=actor,
@@ -221,8 +229,6 @@ class TD3(eqx.Module):
             buffer=ReplayBuffer(self.replay_size, self.observation_size, self.action_size),
             steps=jnp.zeros((), jnp.int32),
         )
-        state = self._store(state, evaluation.rollout)
-        return self.train(state, train_key) if self.train_on_init else state
 
     def tell(self, state: TD3State, archive: Archive, evaluation: Evaluation, *, key: Key) -> TD3State:
         """Store the valid transitions of ``evaluation``, then train for ``critic_training_steps``."""
