@@ -13,6 +13,7 @@
 # checkpoints. Results: docs/results/pointmaze-authors and docs/reproducing.md.
 name: pointmaze-authors
 output_dir: runs/studies/pointmaze-authors
+records: docs/results/pointmaze-authors/records
 seeds: 0-9
 methods:
   - {name: occupancy, config: pointmaze-authors-occupancy}

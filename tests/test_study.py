@@ -2,6 +2,7 @@
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -9,9 +10,11 @@ import pytest
 import yaml
 from pydantic import ValidationError
 
+from qdframe.analysis.report import discover
+from qdframe.analysis.run_record import RECORD_FILE, RecordError, read_elites, record_bytes, write_record
 from qdframe.app.cli import main
 from qdframe.app.sources import ConfigError
-from qdframe.app.study import LABEL, PLAN, StudyError, StudySpec, finished, plan, run_study, shard
+from qdframe.app.study import LABEL, PLAN, StudyError, StudySpec, finished, plan, run_study, select, shard
 
 TINY = {
     "generations": 4,
@@ -219,3 +222,60 @@ def test_the_study_validates_each_run_as_it_will_run(tmp_path):
     ]
     with pytest.raises(StudyError, match="(?s)method custom.*loggers.*must include the csv logger"):
         plan(spec(tmp_path, methods=methods))
+
+
+def test_an_unknown_method_is_refused_naming_the_study_s_methods(tmp_path):
+    groups = plan(spec(tmp_path))
+    assert [group.method for group in select(groups, ["random"])] == ["random"]
+    assert select(groups, []) == groups
+    with pytest.raises(StudyError, match="no method pga; its methods: custom, random"):
+        select(groups, ["pga"])
+
+
+def test_a_record_keeps_config_metrics_and_the_filled_elites_only(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text('{"seed": 3}')
+    (run / "metrics.csv").write_text("generation,max_fitness,seconds\n4,-1.5,0.2\n")
+    fitness = np.array([-np.inf, -2.0, -np.inf, -1.5], np.float32)
+    descriptors = np.arange(8, dtype=np.float32).reshape(4, 2)
+    np.savez(run / "archive.npz", fitness=fitness, descriptors=descriptors, genotypes=np.ones((4, 1000)))
+    size = write_record(run, tmp_path / "record")
+    assert sorted(p.name for p in (tmp_path / "record").iterdir()) == [
+        "config.json",
+        RECORD_FILE,
+        "metrics.csv",
+    ]
+    assert size == record_bytes(tmp_path / "record") < 2000  # no genotypes
+    niche, kept, where = read_elites(tmp_path / "record")
+    np.testing.assert_array_equal(niche, [1, 3])
+    np.testing.assert_array_equal(kept, [-2.0, -1.5])
+    np.testing.assert_array_equal(where, descriptors[[1, 3]])
+    (run / "metrics.csv").unlink()
+    with pytest.raises(RecordError, match="not a finished run: it has no metrics.csv"):
+        write_record(run, tmp_path / "other")
+
+
+@pytest.mark.slow
+def test_a_fresh_clone_goes_on_from_the_committed_records_and_refuses_records_of_another_config(tmp_path):
+    records = tmp_path / "records"
+    study = spec(tmp_path, records=str(records))
+    run_study(study, parallel=1, progress=False)
+    recorded = sorted(p.parent.relative_to(records).as_posix() for p in records.rglob(RECORD_FILE))
+    assert recorded == ["point-maze/custom/seed0", "point-maze/custom/seed1", "point-maze/random/seed0"]
+    before = {(run.method, run.seed): run.best_fitness for run in discover([tmp_path / "study"])}
+    # A fresh clone: the records are there, the run directories are not. Nothing runs again.
+    shutil.rmtree(tmp_path / "study")
+    run_study(study, progress=False)
+    assert not list((tmp_path / "study").rglob("metrics.csv"))
+    # The report reads the records as it reads runs.
+    assert {(run.method, run.seed): run.best_fitness for run in discover([records])} == before
+    # Records of another config are refused on a fresh clone too, as the run directories would be.
+    shutil.rmtree(tmp_path / "study")
+    changed = spec(
+        tmp_path,
+        records=str(records),
+        methods=[{"name": "custom", "config": "pointmaze-custom", "set": TINY | {"archive.centroids": 8}}],
+    )
+    with pytest.raises(StudyError, match="records of the runs point-maze/custom/seed0, .*another config"):
+        run_study(changed, progress=False)

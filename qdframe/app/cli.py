@@ -157,7 +157,13 @@ def command_study(arguments: argparse.Namespace) -> int:
         print(f"{arguments.study}: {format_validation_error(error)}", file=sys.stderr)
         return 2
     try:
-        groups = run_study(spec, part=part, progress=not arguments.quiet)
+        groups = run_study(
+            spec,
+            part=part,
+            methods=arguments.method,
+            parallel=arguments.parallel_seeds,
+            progress=not arguments.quiet,
+        )
     except (StudyError, *RUN_ERRORS) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -351,6 +357,16 @@ def parser() -> argparse.ArgumentParser:
     study = sub.add_parser("study", help="run a study's grid of methods, tasks and seeds (resumable)")
     study.add_argument("study", help="the study's YAML file (see studies/)")
     study.add_argument("--shard", default=None, metavar="I/N", help="run only the I-th of N disjoint parts")
+    study.add_argument(
+        "--method", action="append", default=[], metavar="NAME", help="run only this method (repeatable)"
+    )
+    study.add_argument(
+        "--parallel-seeds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="seeds of a method side by side in one program (default: what fits); each records as it ends",
+    )
     study.add_argument("--quiet", action="store_true", help="no progress bar")
     _compile_cache_options(study)
     _distributed_options(study)

@@ -8,6 +8,11 @@ them for `qdframe report`. Rerunning the study skips the finished runs and
 resumes the others from their checkpoints; ``--shard i/n`` runs every n-th run
 only, so that a scheduler can spread a study over machines whose output
 directories are merged afterwards.
+
+A study with ``records`` also writes each finished run's record
+(`qdframe.analysis.run_record`) to ``<records>/<task>/<method>/seed<k>``, a
+folder meant to be committed: a run whose record is there counts as finished,
+so that a fresh clone goes on from the committed records alone.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from pydantic import (
 from tqdm.auto import tqdm
 
 from ..analysis.report import finished as has_results
+from ..analysis.run_record import write_record
 from ..engine.checkpoint import checkpoints
 from ..engine.distributed import barrier, is_writer
 from ..experiment import Experiment
@@ -82,6 +88,9 @@ class StudySpec(BaseModel):
     checkpoints: PositiveInt = Field(
         default=10, description="checkpoints per QD run that sets none (so that a killed study resumes)"
     )
+    records: Path | None = Field(
+        default=None, description="where each finished run's record goes, to commit (none: no records)"
+    )
 
     @field_validator("seeds", mode="before")
     @classmethod
@@ -120,6 +129,10 @@ class Group:
         """Where its seeds' run directories go."""
         return self.experiment.output_dir
 
+    def run_key(self, seed: int) -> str:
+        """The run of ``seed``, as the plan (`PLAN`) and the records name it: ``task/method/seed<k>``."""
+        return f"{self.task}/{self.method}/seed{seed}"
+
 
 def plan(spec: StudySpec) -> list[Group]:
     """The study's grid, each method on each of its tasks, validated before anything runs.
@@ -154,6 +167,15 @@ def _checkpoint_every(experiment: Experiment, count: int) -> int | None:
     return experiment.log_every * max(1, math.ceil(experiment.generations / (count * experiment.log_every)))
 
 
+def select(groups: list[Group], methods: list[str]) -> list[Group]:
+    """The groups of ``methods`` only (all for none); an unknown name is a `StudyError` naming the known."""
+    known = list(dict.fromkeys(group.method for group in groups))
+    unknown = [name for name in methods if name not in known]
+    if unknown:
+        raise StudyError(f"the study has no method {', '.join(unknown)}; its methods: {', '.join(known)}")
+    return [group for group in groups if not methods or group.method in methods]
+
+
 def shard(groups: list[Group], index: int, count: int) -> list[Group]:
     """The ``index``-th of ``count`` disjoint parts: every ``count``-th run of the grid, in grid order."""
     runs = [(group, seed) for group in groups for seed in group.seeds]
@@ -169,31 +191,55 @@ def shard(groups: list[Group], index: int, count: int) -> list[Group]:
 def _resolved(groups: list[Group]) -> dict[str, Any]:
     """Every run's config, keyed ``task/method/seed<k>``, as `PLAN` records it."""
     return {
-        f"{group.task}/{group.method}/seed{seed}": json.loads(group.experiment.model_dump_json())
+        group.run_key(seed): json.loads(group.experiment.model_dump_json())
         | {"seed": seed, "output_dir": None}
         for group in groups
         for seed in group.seeds
     }
 
 
-def reconcile(output_dir: Path, groups: list[Group]) -> None:
-    """Refuse a grid whose runs differ from those the output directory already planned; record it.
+def _recorded(records: Path | None, runs: dict[str, Any]) -> dict[str, Any]:
+    """The configs of the ``runs`` that have a record under ``records``, keyed as `PLAN` keys them."""
+    if records is None:
+        return {}
+    found = {}
+    for run in runs:
+        config = records / run / "config.json"
+        if config.is_file():
+            found[run] = json.loads(config.read_text()) | {"output_dir": None}
+    return found
+
+
+def _changed(new: dict[str, Any], old: dict[str, Any]) -> str:
+    """The runs of both ``new`` and ``old`` whose configs compute other runs, listed (empty: none)."""
+    changed = sorted(
+        run for run in new.keys() & old.keys() if Experiment.model_validate(new[run]).differs_from(old[run])
+    )
+    return ", ".join(changed[:5]) + (f" and {len(changed) - 5} more" if len(changed) > 5 else "")
+
+
+def reconcile(output_dir: Path, groups: list[Group], records: Path | None = None) -> None:
+    """Refuse a grid whose runs differ from those the output directory planned or ``records`` hold.
 
     Runs added since (new methods, tasks or seeds) are welcome; a run whose
-    config changed is refused, naming it, since its directory holds the old one.
-    Every process of a study run checks; the writer records once all have read.
+    config changed is refused, naming it, since its directory or its record
+    holds the old one. Every process of a study run checks; the writer records
+    the plan once all have read.
     """
     path = output_dir / PLAN
     new = _resolved(groups)
     old = json.loads(path.read_text()) if path.exists() else {}
-    changed = sorted(
-        run for run in new.keys() & old.keys() if Experiment.model_validate(new[run]).differs_from(old[run])
-    )
+    changed = _changed(new, old)
     if changed:
-        shown = ", ".join(changed[:5]) + (f" and {len(changed) - 5} more" if len(changed) > 5 else "")
         raise StudyError(
-            f"{output_dir} holds a study whose runs {shown} had another config; restore the study file, "
+            f"{output_dir} holds a study whose runs {changed} had another config; restore the study file, "
             "or give the study another output_dir"
+        )
+    changed = _changed(new, _recorded(records, new))
+    if changed:
+        raise StudyError(
+            f"{records} holds records of the runs {changed} with another config; restore the study file, "
+            "or give the study other records"
         )
     barrier(f"read {path}")
     if is_writer():
@@ -210,19 +256,26 @@ def finished(run_dir: Path, experiment: Experiment) -> bool:
     return bool(rows) and float(rows[-1]["generation"]) >= experiment.generations
 
 
-def run_study(spec: StudySpec, *, part: tuple[int, int] = (0, 1), progress: bool = True) -> list[Group]:
+def run_study(
+    spec: StudySpec,
+    *,
+    part: tuple[int, int] = (0, 1),
+    methods: list[str] | None = None,
+    parallel: int | None = None,
+    progress: bool = True,
+) -> list[Group]:
     """Run (this shard of) the study, skipping finished runs and resuming checkpointed ones.
 
-    Returns the groups of this shard. Seeds of a group that have checkpoints resume
-    together; seeds with neither results nor checkpoints start over.
+    Returns the groups of this shard (of ``methods`` only, if given). A run is
+    finished when its directory or its record says so. Seeds of a group that
+    have checkpoints resume together; seeds with neither results nor checkpoints
+    start over; ``parallel`` caps how many seeds run as one program, and each
+    such program's runs are recorded as soon as it ends.
     """
-    groups = shard(plan(spec), *part)
-    reconcile(spec.output_dir, groups)
+    groups = shard(select(plan(spec), methods or []), *part)
+    reconcile(spec.output_dir, groups, spec.records)
     total = sum(len(group.seeds) for group in groups)
-    todo = [
-        (group, [s for s in group.seeds if not finished(group.directory / f"seed{s}", group.experiment)])
-        for group in groups
-    ]
+    todo = [(group, [s for s in group.seeds if not _done(spec, group, s)]) for group in groups]
     bar = tqdm(total=total, initial=total - sum(len(s) for _, s in todo), disable=not progress, unit="run")
     bar.set_description(spec.name)
     for group, seeds in todo:
@@ -234,14 +287,31 @@ def run_study(spec: StudySpec, *, part: tuple[int, int] = (0, 1), progress: bool
         resumable = [s for s in seeds if checkpoints(group.directory / f"seed{s}")]
         fresh = [s for s in seeds if s not in resumable]
         bar.set_postfix(run=f"{group.task}/{group.method}")
-        if resumable:
-            group.experiment.run_seeds(resumable, progress=False, resume=True)
-            bar.update(len(resumable))
-        if fresh:
-            group.experiment.run_seeds(fresh, progress=False, overwrite=True)
-            bar.update(len(fresh))
+        for chosen, resume in ((resumable, True), (fresh, False)):
+            step = parallel or max(1, len(chosen))
+            for begin in range(0, len(chosen), step):
+                part_seeds = chosen[begin : begin + step]
+                group.experiment.run_seeds(part_seeds, progress=False, resume=resume, overwrite=not resume)
+                _write_records(spec, group, part_seeds)
+                bar.update(len(part_seeds))
     bar.close()
     return groups
+
+
+def _done(spec: StudySpec, group: Group, seed: int) -> bool:
+    """Whether the run of ``seed`` in ``group`` is finished: in its directory, or in its record."""
+    places = [group.directory / f"seed{seed}"]
+    if spec.records is not None:
+        places.append(spec.records / group.run_key(seed))
+    return any(finished(place, group.experiment) for place in places)
+
+
+def _write_records(spec: StudySpec, group: Group, seeds: list[int]) -> None:
+    """Record the just-finished runs of ``seeds`` (the writer only), if the study keeps records."""
+    if spec.records is None or not is_writer():
+        return
+    for seed in seeds:
+        write_record(group.directory / f"seed{seed}", spec.records / group.run_key(seed))
 
 
 def parse_shard(text: str) -> tuple[int, int]:

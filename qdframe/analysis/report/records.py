@@ -17,6 +17,7 @@ import numpy as np
 from ...core.config import EnvConfig
 from ...core.registry import lookup
 from ...engine.reevaluation import REEVALUATION_FILE
+from ..run_record import RECORD_FILE
 from .paper import PAPER_DESCRIPTORS, PAPER_METHODS, PAPER_TASKS
 
 SEED_DIRECTORY = re.compile(r"seed\d+")
@@ -164,8 +165,9 @@ CORRECTED = ("max_fitness", "mean_fitness", "qd_score", "coverage", "descriptor_
 their seed."""
 
 
-RESULT_FILES = ("archive.npz", "policy.npz")
-"""What a run writes once its last generation is done: a MAP-Elites archive, or PPO's policy."""
+RESULT_FILES = ("archive.npz", "policy.npz", RECORD_FILE)
+"""What a run writes once its last generation is done: a MAP-Elites archive, or PPO's policy; a run's
+record (`qdframe.analysis.run_record`) holds its elites instead."""
 
 
 def _run_directories(directories: Sequence[Path]) -> list[Path]:
