@@ -7,10 +7,16 @@
 # - occupancy-sizes-only, custom-sizes-only: pointmaze-cpu's runs (equinox's draw, fixed start, 1800
 #   generations) with only the iso-line sizes changed, so each differs from its pointmaze-cpu method in
 #   those two numbers alone;
-# - pga-occupancy, pga-custom: PGA-MAP-Elites at the authors' settings, 3 seeds of 1000 generations (each
-#   about 40 minutes on this 2-core CPU).
+# - pga-occupancy, pga-custom: PGA-MAP-Elites at the authors' settings, 3 seeds of 1000 generations.
+#   Measured (issue 39, commit bd60ae8, nothing else running): two processes side by side, a seed each
+#   (`--method pga-occupancy --method pga-custom --parallel-seeds 1 --shard 0/2` and `--shard 1/2`),
+#   finish 6.6 seeds an hour against 4.4 for one run alone and 6.3 for two seeds as one program
+#   (benchmarks/study_schedule.py, 20 generations). The six runs, in three rounds of two, took, in minutes
+#   per run: pga-occupancy 24, 24, 20 (seeds 0, 1, 2), pga-custom 20, 24, 24, i.e. 1.18 to 1.42 s per
+#   generation with nothing else running (the spread is the machine's own), 68 minutes in all.
 # Run in two shards side by side (--shard 0/2 and --shard 1/2); a killed shard resumes from its
-# checkpoints. Results: docs/results/pointmaze-authors and docs/reproducing.md.
+# checkpoints, and every finished run's record is in docs/results/pointmaze-authors/records, so a fresh
+# clone runs only what has no record. Results: docs/results/pointmaze-authors and docs/reproducing.md.
 name: pointmaze-authors
 output_dir: runs/studies/pointmaze-authors
 records: docs/results/pointmaze-authors/records

@@ -16,8 +16,14 @@
 # minutes planned, so 3600 would make that about 4 hours. The study resumes where it stopped (QD runs from
 # their checkpoints; an unfinished PPO run starts over). Results: docs/results/pointmaze-cpu and
 # docs/reproducing.md.
+#
+# pga-occupancy and pga-custom (issue 39): PGA-MAP-Elites at QDax's iso-line sizes (the pointmaze-pga-*
+# presets, 1000 generations), 3 seeds each, the baseline of pointmaze-authors' PGA-ME groups. Run them as
+# that study's: `--method pga-occupancy --method pga-custom --parallel-seeds 1` in two shards side by side.
+# Each finished run's record goes to docs/results/pointmaze-cpu/records.
 name: pointmaze-cpu
 output_dir: runs/studies/pointmaze-cpu
+records: docs/results/pointmaze-cpu/records
 seeds: 0-9
 methods:
   - {name: occupancy, config: pointmaze-occupancy, set: {generations: 1800}}
@@ -28,3 +34,5 @@ methods:
   - {name: aurora, config: pointmaze-aurora, set: {generations: 1800}}
   - {name: random, config: pointmaze-random, set: {generations: 1800}}
   - {name: ppo, config: pointmaze-ppo, set: {generations: 1800}, seeds: 0-2}
+  - {name: pga-occupancy, config: pointmaze-pga-occupancy, seeds: 0-2}
+  - {name: pga-custom, config: pointmaze-pga-custom, seeds: 0-2}

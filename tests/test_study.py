@@ -164,7 +164,11 @@ def test_the_shipped_studies_plan_without_error():
     assert len(paper) == 25 and sum(len(group.seeds) for group in paper) == 250
     cpu = plan(StudySpec.from_file(studies["pointmaze-cpu"]))
     assert {group.task for group in cpu} == {"point-maze"}
-    assert {group.experiment.generations for group in cpu} == {1800}
+    assert {group.experiment.generations for group in cpu if not group.method.startswith("pga")} == {1800}
+    for method in ("occupancy", "custom"):
+        pga = cpu_group(cpu, f"pga-{method}")
+        assert pga.seeds == (0, 1, 2) and pga.experiment.generations == 1000
+        assert pga.experiment.emitter.iso_line.iso_sigma == 0.005 and not pga.experiment.scorer.random_starts
     noisy = {
         group.method: group.experiment for group in plan(StudySpec.from_file(studies["noisy-pointmaze"]))
     }

@@ -205,8 +205,12 @@ def _recorded(records: Path | None, runs: dict[str, Any]) -> dict[str, Any]:
     found = {}
     for run in runs:
         config = records / run / "config.json"
-        if config.is_file():
+        if not config.is_file():
+            continue
+        try:
             found[run] = json.loads(config.read_text()) | {"output_dir": None}
+        except (json.JSONDecodeError, TypeError) as error:
+            raise StudyError(f"{config} holds no run's config ({error}); restore it from git") from None
     return found
 
 
