@@ -283,3 +283,24 @@ def test_a_fresh_clone_goes_on_from_the_committed_records_and_refuses_records_of
     )
     with pytest.raises(StudyError, match="records of the runs point-maze/custom/seed0, .*another config"):
         run_study(changed, progress=False)
+
+
+def test_the_committed_records_are_finished_runs_of_their_study_files():
+    """A fresh clone skips exactly the committed runs: each record is its study's run, finished, small."""
+    root = Path(__file__).resolve().parents[1]
+    seen = 0
+    for path in sorted((root / "studies").glob("*.yaml")):
+        study = StudySpec.from_file(path)
+        if study.records is None:
+            continue
+        for group in plan(study):
+            for seed in group.seeds:
+                record = root / study.records / group.run_key(seed)
+                if not record.is_dir():
+                    continue
+                saved = json.loads((record / "config.json").read_text())
+                assert group.experiment.for_seed(seed).differs_from(saved) in ([], ["output_dir"]), record
+                assert finished(record, group.experiment), record
+                assert record_bytes(record) < 1_000_000, record
+                seen += 1
+    assert seen >= 6  # pointmaze-authors' six PGA-ME runs
