@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from side_by_side import commit, venv_python
+from side_by_side import binned_occupancy, commit, venv_python
 
 HERE = Path(__file__).resolve().parent
 RECORD = HERE / "notebook_pipeline.jsonl"
@@ -80,9 +80,7 @@ def qdax_run(seed: int, generations: int, every: int) -> None:
         pairs = jnp.tanh(jnp.concatenate([data.obs, data.actions], axis=-1).reshape(-1, bins.shape[1]))
         # the notebook's rule, as it is written there (not the nearest bin)
         distances = jnp.sum(bins**2, axis=1) + jnp.sum(pairs**2, axis=1, keepdims=True) * (pairs @ bins.T)
-        index = jax.lax.approx_min_k(distances, k=1, recall_target=0.95)[1][:, 0].reshape(mask.shape)
-        counts = jax.vmap(lambda i, w: jnp.zeros(bins.shape[0]).at[i].add(w))(index, 1.0 - mask)
-        return counts / jnp.sum(counts, axis=1, keepdims=True)
+        return binned_occupancy(distances, mask)
 
     scoring = functools.partial(
         scoring_function_brax_envs,

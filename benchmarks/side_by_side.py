@@ -75,3 +75,14 @@ def commit(record: Path) -> str:
     others = ["git", "diff", "--quiet", "HEAD", "--", ".", f":!{record.relative_to(HERE.parent)}"]
     dirty = subprocess.run(others, cwd=HERE.parent).returncode != 0
     return head.stdout.strip() + ("+dirty" if dirty else "")
+
+
+def binned_occupancy(distances, mask):
+    """On QDax's side: each pair's bin (its smallest of ``distances``, pairs x bins, by ``approx_min_k``
+    as the authors' notebook finds it) counted over each episode's valid steps (``mask`` 0), normalised."""
+    import jax
+    import jax.numpy as jnp
+
+    index = jax.lax.approx_min_k(distances, k=1, recall_target=0.95)[1][:, 0].reshape(mask.shape)
+    counts = jax.vmap(lambda i, w: jnp.zeros(distances.shape[1]).at[i].add(w))(index, 1.0 - mask)
+    return counts / jnp.sum(counts, axis=1, keepdims=True)

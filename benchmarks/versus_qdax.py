@@ -42,7 +42,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from side_by_side import Child, commit, venv_python
+from side_by_side import Child, binned_occupancy, commit, venv_python
 
 from timing import random_rollout
 
@@ -143,9 +143,7 @@ def qdax_side(config: str, chunk: int, tessellations: Path, devices: str) -> tup
         pairs = jnp.concatenate([data.obs, data.actions], axis=-1)
         points = (2.0 * (pairs - low) / (high - low) - 1.0).reshape(-1, bins.shape[1])
         distances = jnp.sum(bins**2, axis=1) - 2.0 * points @ bins.T
-        index = jax.lax.approx_min_k(distances, k=1, recall_target=0.95)[1][:, 0].reshape(mask.shape)
-        counts = jax.vmap(lambda i, w: jnp.zeros(bins.shape[0]).at[i].add(w))(index, 1.0 - mask)
-        return counts / jnp.sum(counts, axis=1, keepdims=True)
+        return binned_occupancy(distances, mask)
 
     scoring = functools.partial(
         scoring_function_brax_envs,

@@ -20,7 +20,8 @@
 # pga-occupancy and pga-custom (issue 39): PGA-MAP-Elites at QDax's iso-line sizes (the pointmaze-pga-*
 # presets, 1000 generations), 3 seeds each, the baseline of pointmaze-authors' PGA-ME groups. Run them as
 # that study's: `--method pga-occupancy --method pga-custom --parallel-seeds 1` in two shards side by side.
-# Each finished run's record goes to docs/results/pointmaze-cpu/records.
+# Each finished run's record goes to docs/results/pointmaze-cpu/records. Measured (commit 204d7f3, nothing
+# else running, two at a time): pga-occupancy 23, 23, 19 minutes (seeds 0, 1, 2), pga-custom 19, 20, 20.
 name: pointmaze-cpu
 output_dir: runs/studies/pointmaze-cpu
 records: docs/results/pointmaze-cpu/records
