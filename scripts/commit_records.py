@@ -3,7 +3,7 @@
 Watches ``RECORDS`` (a study's ``records`` folder) every ``--every`` seconds
 while any of the ``--pid`` processes (the study's shards) runs, and once more
 after they end. Each new record is committed alone, with its run, best fitness,
-generations, minutes and bytes in the message; nothing else in the index is
+generations, time (the run's share where seeds ran as one program) and bytes in the message; nothing else in the index is
 committed with it. A commit that fails (another git command holds the index)
 is tried again at the next look.
 
@@ -44,12 +44,13 @@ def message(records: Path, record: Path) -> str:
     with (record / "metrics.csv").open() as handle:
         last = list(csv.DictReader(handle))[-1]
     generations = int(float(last["generation"]))
-    minutes = float(last["seconds"]) / 60
+    seconds = float(last["seconds"])
+    took = f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} minutes"
     size = sum(path.stat().st_size for path in record.iterdir() if path.is_file())
     return (
         f"Record {record.relative_to(records).as_posix()} of {records.parent.name}: best fitness "
         f"{float(last['max_fitness']):.2f}, coverage {100 * float(last['coverage']):.1f}% after "
-        f"{generations} generations in {minutes:.0f} minutes; {size / 1000:.0f} kB"
+        f"{generations} generations in {took}; {size / 1000:.0f} kB"
     )
 
 
