@@ -4,8 +4,8 @@ Watches ``RECORDS`` (a study's ``records`` folder) every ``--every`` seconds
 while any of the ``--pid`` processes (the study's shards) runs, and once more
 after they end. Each new record is committed alone, with its run, best fitness,
 generations, time (the run's share where seeds ran as one program) and bytes in
-the message; nothing else in the index is committed with it. A commit that fails (another git command holds the index)
-is tried again at the next look.
+the message; nothing else in the index is committed with it. A commit that
+fails (another git command holds the index) is tried again at the next look.
 
     python scripts/commit_records.py docs/results/pointmaze-authors/records --pid 1234 --pid 1235
 """
