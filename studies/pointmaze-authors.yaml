@@ -14,6 +14,8 @@
 #   (benchmarks/study_schedule.py, 20 generations). The six runs, in three rounds of two, took, in minutes
 #   per run: pga-occupancy 24, 24, 20 (seeds 0, 1, 2), pga-custom 20, 24, 24, i.e. 1.18 to 1.42 s per
 #   generation with nothing else running (the spread is the machine's own), 68 minutes in all.
+# The GA groups (2026-12-24, commits 65e7325 to 94ee7cf, alone, 10 seeds of a group as one program) took
+# 1.5 to 2.5 minutes of running per group, 18 minutes for the 90 runs.
 # Run in two shards side by side (--shard 0/2 and --shard 1/2); a killed shard resumes from its
 # checkpoints, and every finished run's record is in docs/results/pointmaze-authors/records, so a fresh
 # clone runs only what has no record. Results: docs/results/pointmaze-authors and docs/reproducing.md.

@@ -22,6 +22,10 @@
 # that study's: `--method pga-occupancy --method pga-custom --parallel-seeds 1` in two shards side by side.
 # Each finished run's record goes to docs/results/pointmaze-cpu/records. Measured (commit 204d7f3, nothing
 # else running, two at a time): pga-occupancy 23, 23, 19 minutes (seeds 0, 1, 2), pga-custom 19, 20, 20.
+# The seven QD groups were run again for their records (2026-12-24, commit 94ee7cf, alone, `--method` for
+# each but ppo): 1.4 to 2.6 minutes of running per group, 14 minutes for the 70 runs. PPO's 3 seeds have
+# no records yet (about 2.4 hours here), so docs/results/pointmaze-cpu's report, which has them, is still
+# the one made from the lost run directories.
 name: pointmaze-cpu
 output_dir: runs/studies/pointmaze-cpu
 records: docs/results/pointmaze-cpu/records

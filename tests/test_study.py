@@ -2,6 +2,8 @@
 
 import csv
 import json
+import re
+import shlex
 import shutil
 from pathlib import Path
 
@@ -304,3 +306,24 @@ def test_the_committed_records_are_finished_runs_of_their_study_files():
                 assert record_bytes(record) < 1_000_000, record
                 seen += 1
     assert seen >= 6  # pointmaze-authors' six PGA-ME runs
+
+
+@pytest.mark.slow
+def test_the_authors_report_rebuilds_from_its_committed_records(tmp_path, monkeypatch):
+    """``qdframe report`` on the committed records gives the committed report, table for table."""
+    root = Path(__file__).resolve().parents[1]
+    committed = root / "docs" / "results" / "pointmaze-authors"
+    made_by = re.search(r"made by `([^`]+)`", (committed / "report.md").read_text())
+    assert made_by is not None
+    argv = shlex.split(made_by.group(1))[1:]
+    assert argv[1].endswith("records")  # built from records, not from run directories
+    out = argv.index("--out") + 1
+    argv_out, argv[out] = argv[out], str(tmp_path)
+    monkeypatch.chdir(root)
+    assert main(argv) == 0
+    tables = sorted(path.name for path in (committed / "tables").iterdir())
+    assert tables == sorted(path.name for path in (tmp_path / "tables").iterdir())
+    for name in tables:
+        assert (tmp_path / "tables" / name).read_text() == (committed / "tables" / name).read_text(), name
+    rebuilt = (tmp_path / "report.md").read_text()
+    assert rebuilt.replace(f"--out {tmp_path}", f"--out {argv_out}") == (committed / "report.md").read_text()
