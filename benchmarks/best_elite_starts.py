@@ -38,7 +38,7 @@ def rescore(directory: Path, starts: int, seed: int) -> dict:
     return {
         "stored": float(archive.fitness[index]),
         "fitness": np.asarray(run.env.fitness(rollout)),
-        "threshold": float(run.env.solved_threshold),
+        "threshold": float(run.env.facts.solved_threshold),
         "random starts": run.experiment.scorer.random_starts,
     }
 

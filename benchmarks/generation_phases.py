@@ -63,7 +63,7 @@ def measure(preset: str, generations: int, repeats: int) -> dict[str, float]:
         "rollout": median_seconds(lambda: score(algorithm, offspring, key), repeats),
         "describe": median_seconds(lambda: describe(algorithm, state, rollout, key), repeats),
         "insert": median_seconds(
-            lambda: insert((offspring, descriptors, fitness), held["archive"]), repeats, fresh_archive
+            lambda: insert((offspring, fitness, descriptors), held["archive"]), repeats, fresh_archive
         ),
         "generation": median_seconds(
             lambda: run_compiled(algorithm, held["state"], generations), repeats, fresh_state

@@ -121,7 +121,7 @@ def main() -> None:
     ask = eqx.filter_jit(lambda e, s, a, k: e.ask(s, a, key=k))
     tell = eqx.filter_jit(lambda e, s, a, evaluation, k: e.tell(s, a, evaluation, key=k))
     score = eqx.filter_jit(lambda scorer, g, k: scorer(g, keys=policy_keys(k, population_size(g))))
-    offspring = state.archive.sample(experiment.batch_size, key=key)
+    offspring = state.archive.sample(experiment.batch_size, key=key).genotypes
     fitness, rollout = score(algorithm.scorer, offspring, key)
     features = algorithm.descriptor.features(rollout)
     descriptors = eqx.filter_jit(MAPElites.describe)(algorithm, state.descriptor_state, rollout, key=key)

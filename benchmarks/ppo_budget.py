@@ -94,7 +94,7 @@ def main() -> None:
                 f"commit {record['commit']})",
                 flush=True,
             )
-    threshold = Experiment.model_validate(load_raw(PRESETS[args.task][0])).env.build().solved_threshold
+    threshold = Experiment.model_validate(load_raw(PRESETS[args.task][0])).env.build().facts.solved_threshold
     qd, ppo = ([done[name, seed, args.generations] for seed in args.seeds] for name in PRESETS[args.task])
     for name, runs in zip(PRESETS[args.task], (qd, ppo), strict=True):
         best = np.array([run["best"] for run in runs])

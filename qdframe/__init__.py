@@ -10,8 +10,9 @@ from ._quiet_imports import import_mujoco_quietly
 import_mujoco_quietly()  # before anything imports Brax
 
 from .analysis.finished_run import FinishedRun, load_run
+from .app.sources import load_experiment, preset_names
 from .core.protocols import Archive, BlackBox, Descriptor, Emitter, Env, Scorer
-from .core.results import RunResult
+from .core.results import RunOptions, RunResult
 from .core.types import Evaluation, Layout, Measurements, Rollout
 from .engine.map_elites import MAPElites, QDState
 from .experiment import Experiment
@@ -30,8 +31,11 @@ __all__ = [
     "Measurements",
     "QDState",
     "Rollout",
+    "RunOptions",
     "RunResult",
     "Scorer",
+    "load_experiment",
     "load_run",
+    "preset_names",
 ]
 __version__ = "0.1.0"

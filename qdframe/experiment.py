@@ -29,11 +29,12 @@ from pydantic import (
 
 from .core.protocols import Env
 from .core.registry import components, lookup
+from .core.results import RunOptions
 from .core.types import Key
 
 if TYPE_CHECKING:
     from .core.results import RunResult
-    from .engine.assembly import Assembly
+    from .engine.assembly import Assembly, Parts
 
 
 def _component(group: str) -> Any:
@@ -196,15 +197,22 @@ class Experiment(BaseModel):
         """
         return self.algorithm.assemble(self, env)
 
+    def parts(self) -> Parts:
+        """The loop and what it starts from, nothing evaluated: for offspring evaluated outside it.
+
+        ``parts.algorithm`` is the `MAPElites` loop with its public ``start``, ``ask``
+        and ``tell``; ``parts.archive`` is empty, ``parts.population`` the initial
+        genotypes and ``parts.key`` the run's key (see ``docs/ask-tell.md``).
+        """
+        return self.algorithm.parts(self)
+
     def run(self, *, progress: bool = True, resume: bool = False, overwrite: bool = False) -> RunResult:
         """Build and run for ``generations``, writing results to ``output_dir`` if set.
 
         ``resume`` continues from the newest readable checkpoint in ``output_dir``;
         ``overwrite`` replaces an ``output_dir`` that holds a different run.
         """
-        return self.algorithm.run(
-            self, None, parallel=None, progress=progress, resume=resume, overwrite=overwrite
-        )[0]
+        return self.algorithm.run(self, None, RunOptions(progress, resume, overwrite))[0]
 
     def run_seeds(
         self,
@@ -219,9 +227,7 @@ class Experiment(BaseModel):
 
         Seed ``k`` writes to ``output_dir/seed<k>``; ``resume`` and ``overwrite`` as in `run`.
         """
-        return self.algorithm.run(
-            self, seeds, parallel=parallel, progress=progress, resume=resume, overwrite=overwrite
-        )
+        return self.algorithm.run(self, seeds, RunOptions(progress, resume, overwrite, parallel))
 
 
 TASK_FIELDS = ("algorithm", "scorer", "descriptor", "emitter", "policy")

@@ -8,6 +8,7 @@ from .core.protocols import (
     Env,
     Logger,
     Scorer,
+    SplitsByRow,
     Task,
 )
 
@@ -19,5 +20,6 @@ __all__ = [
     "Env",
     "Logger",
     "Scorer",
+    "SplitsByRow",
     "Task",
 ]

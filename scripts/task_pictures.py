@@ -47,11 +47,15 @@ def main() -> None:
     trap = AntTrapConfig().build()
     paths = driven_paths(trap, (8.0, 0.0), np.linspace(-0.5, 0.5, 9), 10.0, 80)
     title = "torsos pushed at 10 m/s, legs idle"
-    plot_arena(trap.layout, paths, 4, OUT / "ant-trap-walls.png", title=title, best_label="straight ahead")
+    plot_arena(
+        trap.facts.layout, paths, 4, OUT / "ant-trap-walls.png", title=title, best_label="straight ahead"
+    )
     maze = AntMazeConfig().build()
     paths = driven_paths(maze, (16.0, 0.0), np.linspace(-0.6, 0.6, 9), 12.0, 80)
     title = "torsos pushed at 12 m/s, legs idle"
-    plot_arena(maze.layout, paths, 4, OUT / "ant-maze-walls.png", title=title, best_label="straight ahead")
+    plot_arena(
+        maze.facts.layout, paths, 4, OUT / "ant-maze-walls.png", title=title, best_label="straight ahead"
+    )
     print(f"wrote {OUT / 'ant-trap-walls.png'} and {OUT / 'ant-maze-walls.png'}")
 
 

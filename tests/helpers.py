@@ -7,8 +7,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from qdframe.archives import CVTArchive, CVTArchiveConfig, UnstructuredArchive, UnstructuredArchiveConfig
+from qdframe.core.spaces import Box
 from qdframe.core.types import Evaluation, Rollout, policy_keys
 from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
+
+ARENA = Box(-jnp.ones(2), jnp.ones(2))
+"""Point-Maze's arena as a descriptor space (the custom descriptor's): what emitters are built seeing."""
 
 
 def defaults(config: type, *fields: str, **changes) -> dict:
@@ -59,7 +63,7 @@ def make_evaluation(genotypes, rollout, *, fitness=None, descriptors=None, statu
     descriptors = np.zeros((policies, 1), np.float32) if descriptors is None else np.asarray(descriptors)
     status = np.zeros(policies, np.int32) if status is None else np.asarray(status, np.int32)
     arrays = {"fitness": fitness, "descriptors": descriptors, "status": status, "improvement": fitness}
-    return Evaluation(genotypes=genotypes, rollout=rollout, **jax.tree.map(jnp.asarray, arrays))
+    return Evaluation(genotypes=genotypes, trace=rollout, **jax.tree.map(jnp.asarray, arrays))
 
 
 def describe(descriptor, rollout: Rollout, state=None):

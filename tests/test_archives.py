@@ -61,7 +61,7 @@ def batches(size, *, unique=False):
 
 @eqx.filter_jit
 def compiled_add(archive, genotypes, descriptors, fitness, extras):
-    return archive.add(genotypes, descriptors, fitness, extras)
+    return archive.add(genotypes, fitness, descriptors, extras)
 
 
 def add(archive, descriptors, fitness, genotypes=None, extras=None):
@@ -314,7 +314,7 @@ def test_metrics_use_the_offset_and_count_filled_niches():
 
 def test_sampling_draws_only_filled_niches():
     archive, _, _ = add(empty(), np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([7.0, 9.0]))
-    drawn = np.asarray(archive.sample(500, key=jax.random.key(0))["w"][:, 0])
+    drawn = np.asarray(archive.sample(500, key=jax.random.key(0)).genotypes["w"][:, 0])
     assert set(np.unique(drawn)) == {7.0, 9.0}
 
 

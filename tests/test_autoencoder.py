@@ -110,7 +110,7 @@ def archive_with(descriptor, features, filled):
     rows = np.flatnonzero(filled)
     taken = jax.tree.map(lambda leaf: leaf[rows], features)
     return eqx.filter_jit(archive.add)(
-        {"w": jnp.zeros((rows.size, 1))}, jnp.asarray(CORNERS[rows]), jnp.zeros(rows.size), taken
+        {"w": jnp.zeros((rows.size, 1))}, jnp.zeros(rows.size), jnp.asarray(CORNERS[rows]), taken
     )[0]
 
 
@@ -135,13 +135,13 @@ def test_an_update_trains_only_when_due_on_the_stored_elites_only():
 
 
 @pytest.mark.slow
-def test_restart_and_keep_optimiser_choose_where_a_training_starts():
+def test_restart_and_keep_opt_state_choose_where_a_training_starts():
     rollout = counting_rollout([30, 30, 30, 30])
     archive_features = build().features(rollout)
     evaluation = make_evaluation({}, rollout)
     results = {}
     for restart in (False, True):
-        descriptor = build(restart=restart, keep_optimiser=not restart)
+        descriptor = build(restart=restart, keep_opt_state=not restart)
         state = descriptor.init(archive_features, key=jax.random.key(1))
         archive = archive_with(descriptor, archive_features, [True] * 4)
         trained, _ = descriptor.update(
@@ -155,7 +155,7 @@ def test_restart_and_keep_optimiser_choose_where_a_training_starts():
         jax.tree.leaves(trained.network)[0], jax.tree.leaves(fresh.network)[0], rtol=1e-5
     )
     trained, fresh, state = results[False]
-    assert int(trained.optimiser[0].count) == 2 * int(state.optimiser[0].count)
+    assert int(trained.opt_state[0].count) == 2 * int(state.opt_state[0].count)
 
 
 def test_a_vmapped_update_branches_on_an_unbatched_generation():

@@ -60,7 +60,7 @@ def test_the_arm_reaches_out_straight_with_zero_angles_and_curls_with_equal_ones
     np.testing.assert_allclose(fitness, [0.0, 0.0, -np.var([0, 0, math.pi, 0])], rtol=1e-6)
     # the most spread angles, half at pi and half at -pi, score the offset: the lowest fitness
     spread = arm.evaluate(jnp.array([[math.pi, -math.pi] * 2]))[0]
-    np.testing.assert_allclose(spread, arm.fitness_offset, rtol=1e-6)
+    np.testing.assert_allclose(spread, arm.facts.fitness_offset, rtol=1e-6)
 
 
 def test_a_black_box_run_needs_black_box_components_and_the_error_names_them():
@@ -100,7 +100,7 @@ def test_step_is_ask_evaluate_tell_and_tell_refuses_a_learned_descriptor():
     qd, state = assembly.algorithm, assembly.state
     stepped, metrics = eqx.filter_jit(qd.step)(state)
     offspring = qd.ask(state)
-    fitness, _, _, descriptors = qd.evaluate(state, offspring)
+    fitness, descriptors, _, _ = qd.evaluate(state, offspring)
     told, told_metrics = qd.tell(state, offspring, fitness, descriptors)
     for a, b in zip(jax.tree.leaves((stepped, metrics)), jax.tree.leaves((told, told_metrics)), strict=True):
         if jnp.issubdtype(a.dtype, jax.dtypes.prng_key):
@@ -121,7 +121,7 @@ def grid() -> GridArchive:
 @eqx.filter_jit
 def offer(archive, descriptors, fitness):
     genotypes = jnp.broadcast_to(fitness[:, None], (fitness.shape[0], 3))
-    return archive.add(genotypes, descriptors[:, None], fitness)
+    return archive.add(genotypes, fitness, descriptors[:, None])
 
 
 def test_thresholds_follow_the_batch_rule_and_status_is_against_them():

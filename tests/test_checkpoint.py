@@ -38,7 +38,7 @@ TINY_AURORA = TINY | {
     "descriptor": {"name": "autoencoder", "epochs": 3, "late_epochs": 1, "late_after": 100, "batch_size": 8},
     "archive": {"name": "unstructured", "capacity": 32, "control_every": 2},
 }
-"""AURORA: the encoder, its optimiser and the archive's threshold are part of the state too."""
+"""AURORA: the encoder, its optimizer and the archive's threshold are part of the state too."""
 
 
 def metrics_without_time(out):

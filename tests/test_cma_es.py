@@ -25,7 +25,7 @@ from qdframe.emitters.iso_line import IsoLine, IsoLineConfig
 from qdframe.emitters.mixture import Mixture
 from qdframe.policies.mlp import MLPConfig, MLPPolicy
 
-from helpers import defaults
+from helpers import ARENA, defaults
 
 OPTIONS = ("instances", "sigma0", "ranking", "selection", "restart")
 
@@ -40,7 +40,7 @@ def archive_with(elites) -> GridArchive:
     count = jax.tree.leaves(elites)[0].shape[0]
     archive = GridArchive(jnp.zeros(1), jnp.ones(1), (count,), jax.tree.map(lambda leaf: leaf[0], elites))
     cells = jnp.asarray((np.arange(count, dtype=np.float32)[:, None] + 0.5) / count)
-    archive, _, _ = archive.add(elites, cells, jnp.zeros(count))
+    archive, _, _ = archive.add(elites, jnp.zeros(count), cells)
     return archive
 
 
@@ -52,7 +52,7 @@ def evaluation(genotypes, fitness, status, improvement) -> Evaluation:
         genotypes=genotypes,
         fitness=fitness,
         descriptors=jnp.zeros((batch, 1)),
-        rollout=Measurements(jnp.zeros((batch, 1))),
+        trace=Measurements(jnp.zeros((batch, 1))),
         status=jnp.asarray(status, jnp.int32),
         improvement=jnp.asarray(improvement, jnp.float32),
     )
@@ -93,9 +93,9 @@ def test_offspring_come_instance_after_instance():
 
 def test_instances_must_divide_the_batch_size():
     env = lookup("envs", "point-maze")().build()
-    assert isinstance(CMAESConfig(instances=4).build(env, 12), CMAES)
+    assert isinstance(CMAESConfig(instances=4).build(env, ARENA, 12), CMAES)
     with pytest.raises(ValueError, match=r"instances \(15\) must divide the batch_size \(20\)"):
-        CMAESConfig().build(env, 20)
+        CMAESConfig().build(env, ARENA, 20)
     with pytest.raises(ValueError, match="fewer than 2 offspring"):
         emitter(3, instances=3)
 
@@ -273,7 +273,7 @@ def test_it_runs_inside_a_mixture_beside_iso_line():
     assert offspring.shape == (10, 3)
     cells = jnp.linspace(0.0, 1.0, 10)[:, None]
     fitness = -jnp.sum(jnp.square(offspring), axis=1)
-    archive, status, improvement = archive.add(offspring, cells, fitness)
+    archive, status, improvement = archive.add(offspring, fitness, cells)
     state = tell(
         mixture, state, archive, evaluation(offspring, fitness, status, improvement), jax.random.key(2)
     )

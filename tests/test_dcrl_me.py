@@ -11,15 +11,16 @@ import pytest
 
 from qdframe import Experiment
 from qdframe.core.registry import lookup
+from qdframe.core.spaces import Simplex, Unbounded
 from qdframe.emitters.dcrl_me import DCRL, DCRLMEConfig, DCRLState, similarity
 from qdframe.emitters.iso_line import IsoLine
 from qdframe.emitters.mixture import Mixture
 from qdframe.emitters.td3 import TD3State, TwinCritic, value_loss
-from qdframe.envs.point_maze import PointMaze, PointMazeConfig
+from qdframe.envs.point_maze import PointMazeConfig
 from qdframe.nn.replay import ReplayBuffer, Transitions
 from qdframe.policies.mlp import MLPConfig, MLPPolicy
 
-from helpers import cvt_archive, defaults, make_evaluation, make_rollout
+from helpers import ARENA, cvt_archive, defaults, make_evaluation, make_rollout
 
 MLP = defaults(MLPConfig, "activation", "init")
 QDAX = np.load(Path(__file__).parent / "data" / "dcrl_qdax.npz")
@@ -52,8 +53,6 @@ def test_the_defaults_are_qdax_dcrl_me_defaults():
     assert (
         DCRLMEConfig(td3={"critic_hidden": [8]}).td3.critic_training_steps == config.td3.critic_training_steps
     )
-    with pytest.raises(ValueError, match="td3.train_on_init: not used by dcrl-me"):
-        DCRLMEConfig(td3={"train_on_init": True})
     # QDax's DCRLMEConfig: 128 GA, 64 policy-gradient and 64 injected offspring of 256.
     assert config.shares(256) == (64, 64, 128)
     assert lookup("emitters", "dcrl-me") is DCRLMEConfig
@@ -125,8 +124,8 @@ def qdax_state(emitter: DCRL, critic: str = "critic", target_critic: str = "targ
         target_critic=critic_from(target_critic),
         actor=actor,
         target_actor=policy_from("target_actor", OBS + DESC),
-        critic_optimizer=learner.critic_optimiser.init(online),
-        actor_optimizer=learner.greedy_optimiser.init(actor),
+        critic_opt_state=learner.critic_optimizer.init(online),
+        actor_opt_state=learner.greedy_optimizer.init(actor),
         buffer=ReplayBuffer(16, OBS + DESC, ACTION),
         steps=jnp.zeros((), jnp.int32),
     )
@@ -254,7 +253,7 @@ def setting():
     evaluation = scored(policies)
     centroids = jnp.asarray(evaluation.descriptors)
     archive = cvt_archive(centroids, jax.tree.map(lambda leaf: leaf[0], policies))
-    archive, _, _ = archive.add(policies, centroids, evaluation.fitness)
+    archive, _, _ = archive.add(policies, evaluation.fitness, centroids)
     state = eqx.filter_jit(emitter.init)(archive, evaluation, key=jax.random.key(0))
     return emitter, archive, evaluation, state
 
@@ -269,10 +268,14 @@ def test_init_stores_conditioned_transitions_and_plans_the_first_batch(setting):
     own = np.repeat(emitter.normalise(evaluation.descriptors), 8, axis=0)
     np.testing.assert_allclose(stored.observations[:, 2:], own, atol=1e-6)
     np.testing.assert_allclose(stored.next_observations[:, 2:], own, atol=1e-6)
-    np.testing.assert_allclose(stored.rewards, np.maximum(evaluation.rollout.rewards.reshape(-1), 0.0))
+    np.testing.assert_allclose(stored.rewards, np.maximum(evaluation.trace.rewards.reshape(-1), 0.0))
     # The plan: parents among the elites, targets their descriptors (then drawn elites').
-    assert state.parents.shape == (2,) and state.targets.shape == (4, 2)
-    np.testing.assert_allclose(state.targets[:2], archive.descriptors[state.parents])
+    assert state.targets.shape == (4, 2)
+    # Each parent is the elite whose descriptor is its target.
+    weights, parents = (np.asarray(p.layers[0].weight) for p in (archive.genotypes, state.parents))
+    for parent, target in zip(parents, np.asarray(state.targets[:2]), strict=True):
+        rows = np.flatnonzero(np.all(np.isclose(archive.descriptors, target), axis=1))
+        assert any(np.array_equal(parent, weights[row]) for row in rows)
     assert all(np.any(np.all(np.isclose(t, archive.descriptors), axis=1)) for t in np.asarray(state.targets))
 
 
@@ -320,11 +323,9 @@ def test_tell_stores_aimed_transitions_trains_and_plans_again(setting):
         new.observations[:, 2:], np.repeat(emitter.normalise(aimed), 8, axis=0), atol=1e-6
     )
     weight = similarity(emitter.normalise(told.descriptors), emitter.normalise(aimed), emitter.lengthscale)
-    shaped = np.maximum(told.rollout.rewards, 0.0) * np.asarray(weight)[:, None]
+    shaped = np.maximum(told.trace.rewards, 0.0) * np.asarray(weight)[:, None]
     np.testing.assert_allclose(new.rewards, shaped.reshape(-1), atol=1e-6)
-    assert not np.array_equal(after.parents, state.parents) or not np.array_equal(
-        after.targets, state.targets
-    )
+    assert not np.array_equal(after.targets, state.targets)
 
 
 def test_offset_rewards_are_clipped_and_non_finite_descriptors_left_out(setting):
@@ -336,7 +337,7 @@ def test_offset_rewards_are_clipped_and_non_finite_descriptors_left_out(setting)
     learner = shifted.store(state.learner, broken, broken.descriptors)
     assert int(learner.buffer.size) == 48 + 5 * 8
     new = jax.tree.map(lambda leaf: leaf[48:88], learner.buffer.data)
-    kept = np.delete(np.asarray(broken.rollout.rewards), 1, axis=0).reshape(-1)
+    kept = np.delete(np.asarray(broken.trace.rewards), 1, axis=0).reshape(-1)
     np.testing.assert_allclose(new.rewards, np.maximum(kept + 0.5, 0.0), atol=1e-6)
     assert np.all(np.isfinite(new.observations))
 
@@ -344,13 +345,13 @@ def test_offset_rewards_are_clipped_and_non_finite_descriptors_left_out(setting)
 def test_configurations_it_cannot_run_are_refused_naming_the_field(setting):
     _, archive, evaluation, _ = setting
     env = PointMazeConfig().build()
-    mixture = DCRLMEConfig().build(env, 128)
+    mixture = DCRLMEConfig().build(env, ARENA, 128)
     assert isinstance(mixture, Mixture) and mixture.sees_all == (True, False)
     assert isinstance(mixture.emitters[1], IsoLine)
     assert [e.batch_size for e in mixture.emitters] == [64, 64]
     assert (mixture.emitters[0].pg_batch, mixture.emitters[0].ai_batch) == (32, 32)
     with pytest.raises(ValueError, match="proportion_pg"):
-        DCRLMEConfig().build(env, 3)
+        DCRLMEConfig().build(env, ARENA, 3)
     with pytest.raises(ValueError, match="proportion_pg"):
         DCRLMEConfig(proportion_pg=0.5, proportion_ai=0.5)
     with pytest.raises(ValueError, match="descriptor_bounds"):
@@ -362,27 +363,20 @@ def test_configurations_it_cannot_run_are_refused_naming_the_field(setting):
     # A genotype without a linear layer on the observation cannot take an injected descriptor.
     emitter = tiny_config().emitter(2, 2, 2, 2, ((-1.0, -1.0), (1.0, 1.0)))
     strange = make_evaluation(
-        {"w": jnp.zeros((6, 3))}, evaluation.rollout, descriptors=evaluation.descriptors
+        {"w": jnp.zeros((6, 3))}, evaluation.trace, descriptors=evaluation.descriptors
     )
     with pytest.raises(ValueError, match="policy"):
         eqx.filter_eval_shape(emitter.init, archive, strange, key=jax.random.key(0))
 
 
-class NoPosition(PointMaze):
-    """Point-Maze as a task that records no position."""
-
-    @property
-    def rollout_extras(self) -> tuple[str, ...]:
-        return ()
-
-
-def test_a_task_without_positions_needs_explicit_bounds():
+def test_the_bounds_are_the_descriptor_spaces_box_unless_given():
     maze = PointMazeConfig().build()
-    blind = NoPosition(**{f.name: getattr(maze, f.name) for f in dataclasses.fields(maze)})
-    with pytest.raises(ValueError, match="descriptor_bounds"):
-        DCRLMEConfig().build(blind, 16)
-    assert DCRLMEConfig().bounds(maze) == ((-1.0, -1.0), (1.0, 1.0))
-    assert DCRLMEConfig(descriptor_bounds=((0.0,), (2.0,))).bounds(blind) == ((0.0,), (2.0,))
+    assert DCRLMEConfig().bounds(ARENA) == ((-1.0, -1.0), (1.0, 1.0))
+    assert DCRLMEConfig().bounds(Simplex(3)) == ((0.0,) * 3, (1.0,) * 3)
+    latent = Unbounded(2)
+    with pytest.raises(ValueError, match="descriptor_bounds: the descriptor's Unbounded space has no box"):
+        DCRLMEConfig().build(maze, latent, 16)
+    assert DCRLMEConfig(descriptor_bounds=((0.0,), (2.0,))).bounds(latent) == ((0.0,), (2.0,))
 
 
 @pytest.mark.slow

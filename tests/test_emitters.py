@@ -15,13 +15,13 @@ from qdframe.emitters import Mixture, PGAMEConfig
 from qdframe.emitters.iso_line import IsoLine
 from qdframe.policies.mlp import MLPConfig, MLPPolicy
 
-from helpers import cvt_archive, defaults, make_evaluation, make_rollout, prefix_mask
+from helpers import ARENA, cvt_archive, defaults, make_evaluation, make_rollout, prefix_mask
 
 
 def archive_with(parents: np.ndarray) -> CVTArchive:
     centroids = jnp.asarray(np.eye(len(parents), dtype=np.float32))
     archive = cvt_archive(centroids, {"w": jnp.zeros(parents.shape[1])})
-    archive, _, _ = archive.add({"w": jnp.asarray(parents)}, centroids, jnp.zeros(len(parents)))
+    archive, _, _ = archive.add({"w": jnp.asarray(parents)}, jnp.zeros(len(parents)), centroids)
     return archive
 
 
@@ -51,7 +51,7 @@ def test_iso_term_has_the_requested_spread():
 @pytest.mark.parametrize("name", sorted(components("emitters")))
 def test_every_emitter_takes_the_protocols_arguments(name):
     """``init`` receives the initial population's `Evaluation`, like ``tell`` its offspring's."""
-    emitter = lookup("emitters", name)().build(lookup("envs", "point-maze")().build(), 60)
+    emitter = lookup("emitters", name)().build(lookup("envs", "point-maze")().build(), ARENA, 60)
     for method in ("init", "ask", "tell"):
         expected = list(inspect.signature(getattr(Emitter, method)).parameters)[1:]
         assert list(inspect.signature(getattr(emitter, method)).parameters) == expected, method
@@ -66,12 +66,12 @@ class Recorder(eqx.Module):
         return self.tell(None, archive, evaluation, key=key)
 
     def ask(self, state, archive, *, key):
-        return archive.sample(self.batch_size, key=key)
+        return archive.sample(self.batch_size, key=key).genotypes
 
     def tell(self, state, archive, evaluation, *, key):
         return {
             "fitness": evaluation.fitness,
-            "rows": evaluation.rollout.observations[:, 0, 0],
+            "rows": evaluation.trace.observations[:, 0, 0],
             "genotypes": evaluation.genotypes["w"][:, 0],
             "status": evaluation.status,
             "improvement": evaluation.improvement,
@@ -120,7 +120,7 @@ def test_every_member_of_a_mixture_starts_from_the_whole_initial_population():
 
 def test_pga_me_stores_every_transition_of_the_batch_and_the_ga_sees_its_own():
     env = lookup("envs", "point-maze")().build()
-    mixture = PGAMEConfig(td3={"critic_training_steps": 1, "replay_size": 1000}).build(env, 6)
+    mixture = PGAMEConfig(td3={"critic_training_steps": 1, "replay_size": 1000}).build(env, ARENA, 6)
     assert mixture.sees_all == (True, False) and mixture.offsets == (0, 3)
     policies = jax.vmap(lambda k: MLPPolicy(2, 2, (4,), **defaults(MLPConfig, "activation", "init"), key=k))(
         jax.random.split(jax.random.key(1), 6)

@@ -18,6 +18,7 @@ from qdframe.app.cli import main
 from qdframe.app.study import StudySpec, plan, reconcile
 from qdframe.core.protocols import Logger
 from qdframe.core.registry import components
+from qdframe.core.results import RunOptions
 from qdframe.engine.metrics_log import RunLog
 from qdframe.engine.outputs import claim_output
 from qdframe.loggers import MissingPackageError, TensorBoardLoggerConfig, WandbLoggerConfig
@@ -222,7 +223,7 @@ def test_another_logger_list_is_the_same_run_for_an_output_dir_and_a_study(tmp_p
     written_before_loggers = json.loads(experiment.model_dump_json())
     del written_before_loggers["loggers"]
     (out / "config.json").write_text(json.dumps(written_before_loggers))
-    claim_output(experiment, resume=False, overwrite=False)
+    claim_output(experiment, RunOptions())
     study = {"name": "tiny", "output_dir": str(tmp_path / "study"), "seeds": [0]}
     method = {"name": "custom", "config": "pointmaze-custom", "set": {"generations": 2}}
     reconcile(tmp_path / "study", plan(StudySpec.model_validate(study | {"methods": [method]})))

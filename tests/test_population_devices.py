@@ -140,7 +140,7 @@ def test_pga_me_archives_agree_on_one_and_two_devices_and_the_replay_rows_are_sp
     assembly = experiment.build()
     nodes = jax.tree.leaves(assembly.state.emitter_state, is_leaf=lambda n: isinstance(n, ReplayBuffer))
     [buffer] = [node for node in nodes if isinstance(node, ReplayBuffer)]
-    rows = NamedSharding(assembly.algorithm.mesh, PartitionSpec("population"))
+    rows = NamedSharding(assembly.algorithm.placement.mesh, PartitionSpec("population"))
     for leaf in jax.tree.leaves(buffer.data):
         assert leaf.sharding.is_equivalent_to(rows, leaf.ndim)
 
@@ -160,7 +160,7 @@ def test_pga_me_over_two_devices_runs_chunk_after_chunk_and_resumes_to_the_same_
 def test_the_compiled_generation_keeps_the_archive_whole_on_every_device():
     experiment = Experiment.model_validate(ISO_LINE | {"algorithm": {"name": "map-elites", "devices": 2}})
     assembly = experiment.build()
-    mesh = assembly.algorithm.mesh
+    mesh = assembly.algorithm.placement.mesh
     assert mesh is not None and mesh.devices.size == 2
     whole = NamedSharding(mesh, PartitionSpec())
     jaxpr = str(jax.make_jaxpr(lambda s: assembly.algorithm.step(s))(assembly.state))

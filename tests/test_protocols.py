@@ -12,7 +12,7 @@ from qdframe.core.registry import RegistryError, components, lookup
 from qdframe.core.spaces import AbstractSpace
 from qdframe.core.types import Rollout
 
-from helpers import occupancy
+from helpers import ARENA, occupancy
 
 KEY = jax.random.key(0)
 ENV = lookup("envs", "point-maze")().build()
@@ -51,7 +51,7 @@ def test_archives_implement_the_protocol(name):
 def test_envs_implement_the_protocol(name):
     env = lookup("envs", name)().build()
     assert isinstance(env, Env)
-    assert len(env.position_bounds[0]) == len(env.position_bounds[1]) == 2
+    assert len(env.facts.position_bounds[0]) == len(env.facts.position_bounds[1]) == 2
     assert "position" in env.rollout_extras
     declared = ((env.observation_bounds, env.observation_size), (env.action_bounds, env.action_size))
     for (low, high), size in declared:
@@ -100,7 +100,7 @@ def test_env_observations_stay_within_their_declared_bounds(name):
 
 def test_scorer_and_emitter_implement_their_protocols():
     assert isinstance(lookup("scorers", "rollout")().build(ENV, key=KEY), Scorer)
-    assert isinstance(lookup("emitters", "iso-line")().build(ENV, 16), Emitter)
+    assert isinstance(lookup("emitters", "iso-line")().build(ENV, ARENA, 16), Emitter)
 
 
 def test_unknown_names_list_the_known_ones():

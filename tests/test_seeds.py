@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from qdframe import Experiment, RunResult
+from qdframe.analysis.plots import solved_lines
 from qdframe.analysis.summary import write_summary
 from qdframe.app.cli import main
 from qdframe.app.sources import ConfigError, parse_seeds
-from qdframe.engine.plots import solved_lines
 
 SMALL = {
     "env": {"name": "point-maze", "episode_length": 30},

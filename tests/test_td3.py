@@ -12,13 +12,13 @@ import pytest
 from qdframe import Experiment
 from qdframe.archives import CVTArchive
 from qdframe.emitters.pga_me import PGAMEConfig
-from qdframe.emitters.td3 import TD3, TD3Config, TD3State, TwinCritic, soft_update, value_loss
+from qdframe.emitters.td3 import CRITIC_INIT, TD3, TD3Config, TD3State, TwinCritic, soft_update, value_loss
 from qdframe.envs.point_maze import PointMazeConfig
 from qdframe.nn.optimise import adam
 from qdframe.nn.replay import ReplayBuffer, Transitions
 from qdframe.policies.mlp import MLPConfig, MLPPolicy
 
-from helpers import cvt_archive, defaults, make_evaluation, make_rollout
+from helpers import ARENA, cvt_archive, defaults, make_evaluation, make_rollout
 
 MLP = defaults(MLPConfig, "activation", "init")
 QDAX = np.load(Path(__file__).parent / "data" / "td3_qdax.npz")
@@ -40,7 +40,7 @@ def tiny_td3(batch_size: int = 4, **options) -> TD3:
 
 
 def test_emitters_of_equal_configs_stack():
-    """Seeds side by side stack their emitters, so equal configs must give equal optimisers."""
+    """Seeds side by side stack their emitters, so equal configs must give equal optimizers."""
     first, second = tiny_td3(), tiny_td3()
     assert jax.tree.structure(first) == jax.tree.structure(second)
     assert jax.tree.structure(first) != jax.tree.structure(tiny_td3(policy_learning_rate=2e-2))
@@ -50,7 +50,7 @@ def archive_of_policies(n: int) -> CVTArchive:
     policies = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), **MLP, key=k))(jax.random.split(jax.random.key(1), n))
     centroids = jnp.eye(n, 2) + jnp.arange(n)[:, None].astype(jnp.float32)
     archive = cvt_archive(centroids, jax.tree.map(lambda leaf: leaf[0], policies))
-    archive, _, _ = archive.add(policies, centroids, jnp.zeros(n))
+    archive, _, _ = archive.add(policies, jnp.zeros(n), centroids)
     return archive
 
 
@@ -65,13 +65,17 @@ def random_rollout(key, *, rewards, terminal):
 
 
 def trained(emitter, archive, rollout):
-    """The state after a compiled ``init`` that stores ``rollout`` and trains on it.
+    """The state after a compiled ``init`` that stores ``rollout``, then a training on it (as a ``tell``'s).
 
     The archive's policies stand in for the initial population.
     """
-    emitter = dataclasses.replace(emitter, train_on_init=True)
     evaluation = make_evaluation(archive.genotypes, rollout)
-    return jax.jit(lambda: emitter.init(archive, evaluation, key=jax.random.key(3)))()
+
+    def init_and_train():
+        state = emitter.init(archive, evaluation, key=jax.random.key(3))
+        return emitter.train(state, jax.random.key(4))
+
+    return jax.jit(init_and_train)()
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +123,7 @@ def test_policy_gradient_offspring_climb_the_critic(archive):
 
 def test_pga_me_gives_the_ga_the_floor_of_its_share_as_qdax_does():
     for batch, pg in ((128, 64), (5, 3), (7, 4)):
-        mixture = PGAMEConfig().build(PointMazeConfig().build(), batch)
+        mixture = PGAMEConfig().build(PointMazeConfig().build(), ARENA, batch)
         assert [emitter.batch_size for emitter in mixture.emitters] == [pg, batch - pg]
 
 
@@ -163,7 +167,7 @@ def qdax_emitter(**options) -> TD3:
     for part in ("critic", "greedy", "policy"):
         rate = getattr(config, f"{part}_learning_rate")
         assert rate == pytest.approx(float(QDAX[f"{part}_learning_rate"]))
-        assert getattr(emitter, f"{part}_optimiser") is adam(rate)
+        assert getattr(emitter, f"{part}_optimizer") is adam(rate)
     assert emitter.noise_clip == pytest.approx(float(QDAX["noise_clip"]))
     for name in ("policy_noise", "discount", "reward_scale", "soft_tau", "policy_delay"):
         assert getattr(emitter, name) == pytest.approx(float(QDAX[name]))
@@ -195,7 +199,7 @@ def critic_from(prefix: str) -> TwinCritic:
         for i in (1, 2):
             leaves += list(dense(f"{prefix}/MLP_{c}/Dense_{i}"))
     template = TwinCritic(
-        3, 2, (8, 8), init=defaults(TD3Config, "critic_init")["critic_init"], key=jax.random.key(0)
+        3, 2, (8, 8), init=CRITIC_INIT, key=jax.random.key(0)
     )
     return eqx.tree_at(lambda t: critic_leaves(t), template, leaves)
 
@@ -230,8 +234,8 @@ def qdax_state(emitter: TD3, critic: str = "critic", target_critic: str = "targe
         target_critic=critic_from(target_critic),
         actor=actor,
         target_actor=policy_from("target_actor"),
-        critic_optimizer=emitter.critic_optimiser.init(online),
-        actor_optimizer=emitter.greedy_optimiser.init(actor),
+        critic_opt_state=emitter.critic_optimizer.init(online),
+        actor_opt_state=emitter.greedy_optimizer.init(actor),
         buffer=ReplayBuffer(16, 3, 2),
         steps=jnp.zeros((), jnp.int32),
     )
@@ -249,9 +253,6 @@ def test_the_critic_loss_and_its_gradient_match_qdax():
     loss, gradient = jax.value_and_grad(emitter.critic_loss)(state.critic, state, batch, noise)
     np.testing.assert_allclose(loss, QDAX["critic_loss"], atol=1e-5, rtol=0)
     assert_tree_close(critic_leaves(gradient), critic_leaves(critic_from("critic_gradient")))
-    # The batch holds truncated steps: bootstrapping them instead of masking changes the loss.
-    bootstrapped = qdax_emitter(truncation="bootstrap").critic_loss(state.critic, state, batch, noise)
-    assert abs(float(bootstrapped) - float(QDAX["critic_loss"])) > 1e-3
 
 
 def test_two_critic_steps_and_their_target_updates_match_qdax():
@@ -295,7 +296,7 @@ def test_the_policy_gradient_variation_matches_qdax():
         assert_tree_close(offspring, policy_from(f"pg_after/{steps - 1}"))
 
 
-# --- The options that keep qdframe's earlier behaviour -------------------------------------------
+# --- What QDax's stack does beyond the recorded steps ----------------------------------------------
 
 
 def small_batch(key, truncated: bool) -> Transitions:
@@ -310,11 +311,10 @@ def small_batch(key, truncated: bool) -> Transitions:
     )
 
 
-def test_target_critic_moves_on_every_critic_step_or_only_with_the_actor():
+def test_the_target_critic_moves_on_every_critic_step_and_not_with_the_actor():
     batch, noise = small_batch(jax.random.key(0), truncated=False), jnp.zeros((16, 2))
-    every = qdax_emitter()
-    delayed = qdax_emitter(target_update="delayed")
-    state = qdax_state(every)
+    emitter = qdax_emitter()
+    state = qdax_state(emitter)
     before = critic_leaves(state.target_critic)
 
     def moved(after):
@@ -322,55 +322,30 @@ def test_target_critic_moves_on_every_critic_step_or_only_with_the_actor():
             not np.array_equal(a, b) for a, b in zip(critic_leaves(after.target_critic), before, strict=True)
         )
 
-    assert moved(every.critic_step(state, batch, noise))
-    assert not moved(every.actor_step(state, batch))
-    assert not moved(delayed.critic_step(state, batch, noise))
-    # Delayed, the target critic moves with the actor, towards the critic as it is then.
-    after = delayed.actor_step(delayed.critic_step(state, batch, noise), batch)
-    critic = delayed.critic_step(state, batch, noise).critic
-    assert_tree_close(
-        critic_leaves(after.target_critic), critic_leaves(soft_update(state.target_critic, critic, 0.005))
-    )
+    assert moved(emitter.critic_step(state, batch, noise))
+    assert not moved(emitter.actor_step(state, batch))
 
 
-def test_masked_truncated_steps_carry_no_loss_and_bootstrapped_ones_do():
+def test_truncated_steps_carry_no_loss():
     emitter = qdax_emitter()
     state = qdax_state(emitter)
-    batch, noise = small_batch(jax.random.key(1), truncated=True), jnp.zeros((16, 2))
-    assert float(emitter.critic_loss(state.critic, state, batch, noise)) == 0.0
-    assert float(qdax_emitter(truncation="bootstrap").critic_loss(state.critic, state, batch, noise)) > 0.0
+    noise = jnp.zeros((16, 2))
+    for truncated in (True, False):
+        batch = small_batch(jax.random.key(1), truncated=truncated)
+        loss = float(emitter.critic_loss(state.critic, state, batch, noise))
+        assert (loss == 0.0) == truncated
 
 
-@pytest.mark.slow
-def test_the_greedy_actor_draws_its_own_batch_unless_shared(archive):
-    # Same keys: the critic steps see the same batches (up to the first actor step,
-    # after which the target actors differ), and only the actor's data differs.
-    rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
-
-    def run(steps, **options):
-        return trained(
-            tiny_td3(critic_training_steps=steps, greedy_learning_rate=1e-2, **options), archive, rollout
-        )
-
-    assert_tree_close(
-        critic_leaves(run(2).critic), critic_leaves(run(2, greedy_batch="shared").critic), atol=0
-    )
-    separate, shared = run(4).actor, run(4, greedy_batch="shared").actor
-    assert np.max(np.abs(separate.layers[0].weight - shared.layers[0].weight)) > 1e-4
-
-
-def test_init_stores_the_initial_population_and_trains_only_if_asked(archive):
+def test_init_stores_the_initial_population_and_trains_nothing(archive):
     rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
     evaluation = make_evaluation(archive.genotypes, rollout)
     emitter = tiny_td3(critic_training_steps=3)
     stored = eqx.filter_jit(emitter.init)(archive, evaluation, key=jax.random.key(0))
     assert int(stored.buffer.size) == 16 * 32 and int(stored.steps) == 0
     assert_tree_close(critic_leaves(stored.critic), critic_leaves(stored.target_critic), atol=0)
-    again = dataclasses.replace(emitter, train_on_init=True)
-    assert int(eqx.filter_jit(again.init)(archive, evaluation, key=jax.random.key(0)).steps) == 3
 
 
-def test_the_greedy_actor_starts_as_the_first_genotype_or_a_sampled_elite(archive):
+def test_the_greedy_actor_starts_as_the_first_genotype(archive):
     rollout = random_rollout(jax.random.key(2), rewards=lambda a: a[..., 0], terminal=False)
     outsiders = jax.vmap(lambda k: MLPPolicy(2, 2, (8,), **MLP, key=k))(
         jax.random.split(jax.random.key(9), 16)
@@ -378,28 +353,16 @@ def test_the_greedy_actor_starts_as_the_first_genotype_or_a_sampled_elite(archiv
     evaluation = make_evaluation(outsiders, rollout)
     first = eqx.filter_jit(tiny_td3().init)(archive, evaluation, key=jax.random.key(0)).actor
     assert_tree_close(first, jax.tree.map(lambda leaf: leaf[0], outsiders), atol=0)
-    sampled = eqx.filter_jit(tiny_td3(greedy_start="sampled-elite").init)(
-        archive, evaluation, key=jax.random.key(0)
-    ).actor
-    weight = np.asarray(sampled.layers[0].weight)
-    assert any(np.array_equal(weight, elite) for elite in np.asarray(archive.genotypes.layers[0].weight))
 
 
-def test_critic_initialisation_is_lecun_uniform_or_equinox():
-    def biases(critic):
-        return [layer.bias for q in (critic.first, critic.second) for layer in (q.state_layer, *q.layers)]
-
-    lecun = TwinCritic(
-        3, 2, (8, 8), init=defaults(TD3Config, "critic_init")["critic_init"], key=jax.random.key(0)
-    )
-    assert all(not np.any(bias) for bias in biases(lecun))
+def test_critics_are_drawn_lecun_uniform_with_zero_biases():
+    critic = TwinCritic(3, 2, (8, 8), init=CRITIC_INIT, key=jax.random.key(0))
+    biases = [layer.bias for q in (critic.first, critic.second) for layer in (q.state_layer, *q.layers)]
+    assert all(not np.any(bias) for bias in biases)
     # The split first layer is drawn as one layer over the 5 inputs of (s, a).
-    first = jnp.concatenate([lecun.first.state_layer.weight, lecun.first.action_layer.weight], axis=1)
-    assert float(jnp.max(jnp.abs(first))) <= np.sqrt(3 / 5) and float(jnp.max(jnp.abs(first))) > 1 / np.sqrt(
-        3
-    )
-    equinox = TwinCritic(3, 2, (8, 8), init="equinox", key=jax.random.key(0))
-    assert all(np.any(bias) for bias in biases(equinox))
+    first = jnp.concatenate([critic.first.state_layer.weight, critic.first.action_layer.weight], axis=1)
+    largest = float(jnp.max(jnp.abs(first)))
+    assert 1 / np.sqrt(3) < largest <= np.sqrt(3 / 5)
 
 
 @pytest.mark.slow
@@ -413,19 +376,3 @@ def test_policy_gradient_minibatches_come_from_the_ask_key():
     state = trained(emitter, archive, rollout)
     one, two = (emitter.ask(state, archive, key=jax.random.key(k)) for k in (0, 1))
     assert not np.allclose(one.layers[0].weight[0], two.layers[0].weight[0])
-
-
-def test_every_option_is_configurable_and_checked():
-    config = TD3Config.model_validate(
-        {
-            "target_update": "delayed",
-            "greedy_batch": "shared",
-            "train_on_init": True,
-            "greedy_start": "sampled-elite",
-            "truncation": "bootstrap",
-            "critic_init": "equinox",
-        }
-    )
-    assert config.target_update == "delayed" and config.critic_init == "equinox"
-    with pytest.raises(ValueError, match="every-critic-step"):
-        TD3Config.model_validate({"target_update": "sometimes"})

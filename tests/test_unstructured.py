@@ -35,7 +35,7 @@ def make(capacity=4, threshold=0.2, extras=None, **options):
 
 @eqx.filter_jit
 def compiled_add(archive, genotypes, descriptors, fitness, extras):
-    return archive.add(genotypes, descriptors, fitness, extras)
+    return archive.add(genotypes, fitness, descriptors, extras)
 
 
 def add(archive, descriptors, fitness, genotypes=None, extras=None):
@@ -252,7 +252,7 @@ def test_metrics_report_the_threshold_and_the_archive_size():
 
 def test_sampling_draws_only_filled_slots():
     archive, _, _ = add(make(), [[1.0, 0.0], [0.0, 1.0]], [7.0, 9.0])
-    drawn = np.asarray(archive.sample(500, key=jax.random.key(0))["w"][:, 0])
+    drawn = np.asarray(archive.sample(500, key=jax.random.key(0)).genotypes["w"][:, 0])
     assert set(np.unique(drawn)) == {7.0, 9.0}
 
 
@@ -294,7 +294,7 @@ def stream(archive, steps, seed):
         where, how = jax.random.split(key)
         genotypes = {"w": jnp.zeros((64, 3))}
         archive, _, _ = archive.add(
-            genotypes, jax.random.uniform(where, (64, 2)), jax.random.uniform(how, (64,))
+            genotypes, jax.random.uniform(how, (64,)), jax.random.uniform(where, (64, 2))
         )
         return archive, jnp.sum(archive.filled)
 
@@ -346,7 +346,7 @@ def test_the_config_builds_an_archive_over_an_unbounded_space_and_refuses_a_targ
     assert float(archive.threshold) == pytest.approx(0.2) and not archive.filled.any()
     far_apart = jnp.array([[0.0, 0.0, 50.0], [-40.0, 0.0, 0.0]])
     archive, status, _ = eqx.filter_jit(archive.add)(
-        {"w": jnp.zeros((2, 3))}, far_apart, jnp.ones(2), {"f": jnp.ones((2, 4))}
+        {"w": jnp.zeros((2, 3))}, jnp.ones(2), far_apart, {"f": jnp.ones((2, 4))}
     )
     np.testing.assert_array_equal(status, [NEW_NICHE, NEW_NICHE])
     assert UnstructuredArchiveConfig(capacity=10, target_size=10).target_size == 10

@@ -8,8 +8,8 @@ from pydantic import Field, PositiveInt
 
 from ..core.config import AlgorithmConfig, TaskKind
 from ..core.protocols import Task
-from ..core.results import RunResult
-from ..engine.assembly import Assembly, assemble
+from ..core.results import RunOptions, RunResult
+from ..engine.assembly import Assembly, Parts, assemble, build_parts
 from ..engine.devices import check_batch_splits
 from ..engine.run import run_experiment, run_seeds
 
@@ -40,19 +40,17 @@ class MAPElitesConfig(AlgorithmConfig):
         """The components and initial state of `qdframe.engine.assembly.assemble`."""
         return assemble(experiment, env)
 
+    def parts(self, experiment: Experiment) -> Parts:
+        """The loop, its empty archive, the initial population and key (`qdframe.engine.assembly.Parts`)."""
+        return build_parts(experiment)
+
     def run(
         self,
         experiment: Experiment,
         seeds: list[int] | None,
-        *,
-        parallel: int | None,
-        progress: bool,
-        resume: bool,
-        overwrite: bool,
+        options: RunOptions,
     ) -> list[RunResult]:
         """One run, or one per seed with seeds side by side (`qdframe.engine.run.run_seeds`)."""
         if seeds is None:
-            return [run_experiment(experiment, progress=progress, resume=resume, overwrite=overwrite)]
-        return run_seeds(
-            experiment, seeds, parallel=parallel, progress=progress, resume=resume, overwrite=overwrite
-        )
+            return [run_experiment(experiment, options)]
+        return run_seeds(experiment, seeds, options)

@@ -30,7 +30,7 @@ from ._brax_compat import brax_numpy, replicated_shim
 
 if TYPE_CHECKING:
     from ..core.protocols import Env, Scorer
-    from ..core.results import RunResult
+    from ..core.results import RunOptions, RunResult
     from ..core.types import Fitness, Rollout
     from ..experiment import Experiment
 
@@ -99,6 +99,7 @@ class PPOConfig(AlgorithmConfig):
     """
 
     name: Literal["ppo"] = "ppo"
+    keeps_archive: ClassVar[bool] = False
     unused: ClassVar[tuple[str, ...]] = (
         "descriptor",
         "archive",
@@ -142,6 +143,11 @@ class PPOConfig(AlgorithmConfig):
             value_hidden_layer_sizes=self.value_hidden,
         )
 
+    @classmethod
+    def budget(cls, generation: np.ndarray, repeats: int) -> np.ndarray:
+        """PPO's ``generation`` column already counts units of ``batch_size x episode_length``."""
+        return generation
+
     @property
     def per_step(self) -> int:
         """Transitions of one training step."""
@@ -151,26 +157,19 @@ class PPOConfig(AlgorithmConfig):
         self,
         experiment: Experiment,
         seeds: list[int] | None,
-        *,
-        parallel: int | None,
-        progress: bool,
-        resume: bool,
-        overwrite: bool,
+        options: RunOptions,
     ) -> list[RunResult]:
         """One PPO run per seed, one after another (Brax's trainer is not vmapped)."""
-        if resume:
+        if options.resume:
             raise ValueError("ppo runs keep no checkpoints, so --resume cannot continue one; rerun it")
         if jax.process_count() > 1:
             raise DistributedError("ppo runs in one process: run it without --coordinator or --distributed")
         env = experiment.env.build()
         if seeds is None:
-            return [self._run(experiment, env, progress=progress, overwrite=overwrite)]
-        return [
-            self._run(experiment.for_seed(seed), env, progress=progress, overwrite=overwrite)
-            for seed in seeds
-        ]
+            return [self._run(experiment, env, options)]
+        return [self._run(experiment.for_seed(seed), env, options) for seed in seeds]
 
-    def _run(self, experiment: Experiment, env: Env, *, progress: bool, overwrite: bool) -> RunResult:
+    def _run(self, experiment: Experiment, env: Env, options: RunOptions) -> RunResult:
         from brax.training.agents.ppo import train
 
         from ..core.results import RunResult
@@ -178,7 +177,7 @@ class PPOConfig(AlgorithmConfig):
         from ..engine.outputs import claim_output, run_scorer
 
         log = RunLog(experiment)
-        claim_output(experiment, resume=False, overwrite=overwrite)
+        claim_output(experiment, options)
         start = time.perf_counter()
         budget = plan_budget(experiment.generations, experiment.batch_size, env.episode_length, self.per_step)
         scorer = run_scorer(experiment, env)  # the start state of a QD run of this seed
@@ -187,7 +186,11 @@ class PPOConfig(AlgorithmConfig):
         rows: dict[str, list] = {column: [] for column in columns}
         best: dict = {"fitness": -np.inf, "policy": None}
         bar = tqdm(
-            total=experiment.generations, disable=not progress, unit="gen", dynamic_ncols=True, desc="ppo"
+            total=experiment.generations,
+            disable=not options.progress,
+            unit="gen",
+            dynamic_ncols=True,
+            desc="ppo",
         )
 
         def evaluate(step: int, make_policy: Callable, params: PyTree) -> None:
@@ -239,7 +242,7 @@ class PPOConfig(AlgorithmConfig):
         return RunResult(
             state=params,
             metrics=history,
-            solved_threshold=env.solved_threshold,
+            solved_threshold=env.facts.solved_threshold,
             output_dir=experiment.output_dir,
         )
 
@@ -262,7 +265,7 @@ def _write_results(
 
     save_tree(out / "policy.npz", params)
     save_tree(out / "best-policy.npz", best.params)
-    plot_progress(history, env.solved_threshold, out / "progress.png")
+    plot_progress(history, env.facts.solved_threshold, out / "progress.png")
     if has_arena(env):
         path = episode_path(_score(scorer, best)[1])
-        plot_arena(env.layout, [path], 0, out / "arena.png", title="PPO", best_label="best PPO policy")
+        plot_arena(env.facts.layout, [path], 0, out / "arena.png", title="PPO", best_label="best PPO policy")

@@ -149,7 +149,7 @@ def reevaluate_run(run: FinishedRun, times: int = REEVALUATIONS, *, seed: int = 
     scorer = scoring.build(run.env, key=experiment.keys()["start"])
     key = jax.random.fold_in(jax.random.key(seed), experiment.seed)
     result = reevaluate(scorer, descriptor, None, archive, times=times, key=key)
-    metrics = result.corrected.metrics(run.env.fitness_offset)
+    metrics = result.corrected.metrics(run.env.facts.fitness_offset)
     record = {name: float(value) for name, value in metrics.items()}
     record |= {"descriptor_spread": float(result.descriptor_spread), "times": times, "seed": seed}
     (run.directory / REEVALUATION_FILE).write_text(json.dumps(record, indent=2) + "\n")
@@ -178,7 +178,7 @@ def load_run(directory: str | Path) -> FinishedRun:
         raise FinishedRunError(str(error)) from None
     env = experiment.env.build()
     archive = None
-    if experiment.algorithm.name == "map-elites":
+    if experiment.algorithm.keeps_archive:
         path = _existing(
             directory / "archive.npz", "the run did not finish: it writes it after its last generation"
         )
@@ -231,7 +231,7 @@ def write_elite(run: FinishedRun, elite: ReplayedElite, out: Path) -> list[Path]
         picture = out / f"elite-{elite.index}.png"
         title = f"elite {elite.index}: fitness {elite.fitness:.4g}"
         path = outputs.episode_path(elite.rollout)
-        plot_arena(run.env.layout, [path], 0, picture, title=title, best_label=f"elite {elite.index}")
+        plot_arena(run.env.facts.layout, [path], 0, picture, title=title, best_label=f"elite {elite.index}")
         written.append(picture)
     if isinstance(run.env, AbstractBraxTask):
         viewer = out / f"elite-{elite.index}.html"

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.results import RunResult
-from ..engine.plots import plot_best_over_seeds
+from .plots import plot_best_over_seeds
 
 
 def seed_rows(results: Sequence[RunResult], seeds: Sequence[int]) -> list[dict[str, float | int | None]]:

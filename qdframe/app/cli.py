@@ -258,7 +258,7 @@ def command_reevaluate(arguments: argparse.Namespace) -> int:
     if arguments.compile_cache is not None:
         use_compile_cache(arguments.compile_cache)
     try:
-        runs = [run for run in discover([Path(d) for d in arguments.directories]) if run.algorithm != "ppo"]
+        runs = [run for run in discover([Path(d) for d in arguments.directories]) if run.keeps_archive]
         for run in runs:
             done = run.corrected  # what discover read of the run's reevaluation.json
             if done is not None and (done["times"], done["seed"]) == (arguments.times, arguments.seed):

@@ -14,6 +14,8 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
+from ..experiment import Experiment
+
 
 class ConfigError(ValueError):
     """A config, preset, override or seed list that cannot be read as given."""
@@ -57,6 +59,18 @@ def load_raw(config: str, *, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
     if base in (*_seen, config):
         raise ConfigError(f"{config}: its bases form a cycle: {' -> '.join((*_seen, config, base))}")
     return merge_sections(load_raw(base, _seen=(*_seen, config)), raw)
+
+
+def load_experiment(config: str, *overrides: str) -> Experiment:
+    """The validated experiment of a preset name or a YAML/JSON file, with ``PATH=VALUE`` ``overrides``.
+
+    As ``qdframe run CONFIG --set PATH=VALUE`` reads it: ``load_experiment("pointmaze-occupancy",
+    "generations=50")``. An invalid result raises pydantic's ``ValidationError``, naming the field.
+    """
+    raw = load_raw(config)
+    for assignment in overrides:
+        apply_override(raw, assignment)
+    return Experiment.model_validate(raw)
 
 
 def merge_sections(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:

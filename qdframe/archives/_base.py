@@ -11,7 +11,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int, PyTree
 
 from ..core.protocols import Archive
-from ..core.types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
+from ..core.types import AddStatus, Descriptors, Elites, Fitness, Genotypes, Improvement, Key
 
 NOT_ADDED, IMPROVED, NEW_NICHE = 0, 1, 2
 
@@ -49,8 +49,8 @@ class AbstractTessellatedArchive(eqx.Module):
     def add(
         self,
         genotypes: Genotypes,
-        descriptors: Descriptors,
         fitness: Fitness,
+        descriptors: Descriptors,
         extras: PyTree = None,
     ) -> tuple[AbstractTessellatedArchive, AddStatus, Improvement]:
         """Insert a batch; returns the new archive, each candidate's `AddStatus` and improvement.
@@ -60,23 +60,16 @@ class AbstractTessellatedArchive(eqx.Module):
         (`qdframe.core.types.Improvement`). ``extras`` (``None``: none) go with the
         admitted candidates.
         """
-        batch = fitness.shape[0]
-        valid = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(descriptors), axis=1)
-        niche = jnp.where(valid, self.niche_of(jnp.where(valid[:, None], descriptors, 0.0)), self.size)
+        valid, niche = candidate_niches(self, fitness, descriptors)
         score = jnp.where(valid, fitness, -jnp.inf)
-        best = jax.ops.segment_max(score, niche, num_segments=self.size + 1)
-        candidate = jnp.arange(batch)
-        first_best = jax.ops.segment_min(
-            jnp.where(score == best[niche], candidate, batch), niche, num_segments=self.size + 1
-        )
         incumbent = jnp.concatenate([self.fitness, jnp.full((1,), jnp.inf)])[niche]
         empty = incumbent == -jnp.inf
-        wins = valid & (first_best[niche] == candidate) & (score > incumbent)
+        wins = valid & best_of_batch(score, niche, self.size) & (score > incumbent)
         target = jnp.where(wins, niche, self.size)
         status = jnp.where(wins, jnp.where(empty, NEW_NICHE, IMPROVED), NOT_ADDED)
         improvement = jnp.where(valid, jnp.where(empty, score, score - incumbent), 0.0)
 
-        return store(self, target, genotypes, descriptors, fitness, extras), status, improvement
+        return store(self, target, genotypes, fitness, descriptors, extras), status, improvement
 
     def redescribe(self, descriptors: Float[Array, "niche descriptor"]) -> AbstractTessellatedArchive:
         """The filled niches' elites re-inserted into an emptied archive under new ``descriptors``.
@@ -86,15 +79,44 @@ class AbstractTessellatedArchive(eqx.Module):
         and an elite whose new descriptor is not finite is dropped. Rows of empty
         niches are ignored.
         """
-        return emptied(self).add(self.genotypes, descriptors, self.fitness, self.extras)[0]
+        return emptied(self).add(self.genotypes, self.fitness, descriptors, self.extras)[0]
 
-    def sample(self, n: int, *, key: Key) -> Genotypes:
+    def sample(self, n: int, *, key: Key) -> Elites:
         """``n`` elites drawn uniformly (with replacement) among the filled niches."""
-        return sample_elites(self.fitness, self.genotypes, n, key=key)
+        return sample_elites(self, n, key=key)
 
     def metrics(self, offset: float) -> dict[str, Float[Array, ""]]:
         """Max and mean fitness of the elites, QD score (sum of fitness - offset), coverage."""
         return elite_metrics(self.fitness, offset)
+
+
+def candidate_niches(
+    archive: AbstractTessellatedArchive, fitness: Fitness, descriptors: Descriptors
+) -> tuple[Bool[Array, " batch"], Int[Array, " batch"]]:
+    """Which candidates are finite (fitness and every descriptor coordinate), and each one's niche.
+
+    A non-finite candidate's niche is ``archive.size``, one past the last: no niche.
+    """
+    valid = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(descriptors), axis=1)
+    niche = archive.niche_of(jnp.where(valid[:, None], descriptors, 0.0))
+    return valid, jnp.where(valid, niche, archive.size)
+
+
+def best_of_batch(
+    score: Float[Array, " batch"], niche: Int[Array, " batch"], niches: int
+) -> Bool[Array, " batch"]:
+    """Whether each candidate has the best ``score`` of the batch's candidates for its niche.
+
+    The first of equals wins. ``niche`` runs over ``0 ... niches``; ``niches`` itself
+    stands for no niche. Every archive's insertion keeps the best per niche with it.
+    """
+    batch = score.shape[0]
+    candidate = jnp.arange(batch)
+    best = jax.ops.segment_max(score, niche, num_segments=niches + 1)
+    first = jax.ops.segment_min(
+        jnp.where(score == best[niche], candidate, batch), niche, num_segments=niches + 1
+    )
+    return first[niche] == candidate
 
 
 def empty_storage(
@@ -125,8 +147,8 @@ def store(
     archive: Stored,
     target: Int[Array, " batch"],
     genotypes: Genotypes,
-    descriptors: Descriptors,
     fitness: Fitness,
+    descriptors: Descriptors,
     extras: PyTree,
 ) -> Stored:
     """``archive`` with candidate ``i`` written into row ``target[i]`` (rows ``>= niche``: not written).
@@ -167,12 +189,13 @@ def emptied(archive: Stored) -> Stored:
     )
 
 
-def sample_elites(fitness: Float[Array, " niche"], genotypes: Genotypes, n: int, *, key: Key) -> Genotypes:
-    """``n`` genotypes drawn uniformly (with replacement) among the filled rows (any row if none is)."""
-    filled = fitness > -jnp.inf
-    weights = jnp.where(jnp.any(filled), filled, True).astype(fitness.dtype)
-    index = jax.random.choice(key, fitness.shape[0], (n,), p=weights / jnp.sum(weights))
-    return jax.tree.map(lambda leaf: leaf[index], genotypes)
+def sample_elites(archive: Archive, n: int, *, key: Key) -> Elites:
+    """``n`` rows of ``archive`` drawn uniformly (with replacement) among the filled ones (any if none is)."""
+    filled = archive.fitness > -jnp.inf
+    weights = jnp.where(jnp.any(filled), filled, True).astype(archive.fitness.dtype)
+    index = jax.random.choice(key, filled.shape[0], (n,), p=weights / jnp.sum(weights))
+    rows = Elites(archive.genotypes, archive.fitness, archive.descriptors)
+    return jax.tree.map(lambda leaf: leaf[index], rows)
 
 
 def elite_metrics(fitness: Float[Array, " niche"], offset: float) -> dict[str, Float[Array, ""]]:

@@ -13,8 +13,8 @@ from pydantic import Field, model_validator
 
 from ..core.config import ArchiveConfig
 from ..core.protocols import Descriptor
-from ..core.types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
-from ._base import IMPROVED, NEW_NICHE, NOT_ADDED, AbstractTessellatedArchive
+from ..core.types import AddStatus, Descriptors, Elites, Fitness, Genotypes, Improvement, Key
+from ._base import IMPROVED, NEW_NICHE, NOT_ADDED, AbstractTessellatedArchive, candidate_niches
 from .cvt import CVTArchiveConfig
 from .grid import GridArchiveConfig
 
@@ -76,8 +76,8 @@ class ThresholdArchive(eqx.Module):
     def add(
         self,
         genotypes: Genotypes,
-        descriptors: Descriptors,
         fitness: Fitness,
+        descriptors: Descriptors,
         extras: PyTree = None,
     ) -> tuple[ThresholdArchive, AddStatus, Improvement]:
         """Every candidate offered to ``elites``; status and improvement against the thresholds.
@@ -91,10 +91,9 @@ class ThresholdArchive(eqx.Module):
         niche when ``threshold_min`` is ``-inf``, as pyribs counts it); 0 for a
         non-finite candidate, which is never admitted.
         """
-        elites = self.elites.add(genotypes, descriptors, fitness, extras)[0]
+        elites = self.elites.add(genotypes, fitness, descriptors, extras)[0]
         size = self.thresholds.shape[0]
-        valid = jnp.isfinite(fitness) & jnp.all(jnp.isfinite(descriptors), axis=1)
-        niche = jnp.where(valid, self.elites.niche_of(jnp.where(valid[:, None], descriptors, 0.0)), size)
+        valid, niche = candidate_niches(self.elites, fitness, descriptors)
         occupied = jnp.concatenate([self.thresholds > -jnp.inf, jnp.ones((1,), bool)])[niche]
         current = jnp.concatenate([self.current_thresholds(), jnp.full((1,), jnp.inf)])[niche]
         admitted = valid & (fitness > current)
@@ -129,7 +128,7 @@ class ThresholdArchive(eqx.Module):
         """Refused: thresholds belong to niches, which a learned descriptor's change would reshuffle."""
         raise TypeError("a threshold archive cannot be re-described; use it with a fixed descriptor")
 
-    def sample(self, n: int, *, key: Key) -> Genotypes:
+    def sample(self, n: int, *, key: Key) -> Elites:
         """``n`` of the best elites, drawn uniformly (with replacement) among the filled niches."""
         return self.elites.sample(n, key=key)
 

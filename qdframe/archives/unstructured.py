@@ -17,11 +17,12 @@ from pydantic import Field, PositiveInt, model_validator
 
 from ..core.config import ArchiveConfig
 from ..core.protocols import Descriptor
-from ..core.types import AddStatus, Descriptors, Fitness, Genotypes, Improvement, Key
+from ..core.types import AddStatus, Descriptors, Elites, Fitness, Genotypes, Improvement, Key
 from ._base import (
     IMPROVED,
     NEW_NICHE,
     NOT_ADDED,
+    best_of_batch,
     elite_metrics,
     emptied,
     empty_storage,
@@ -163,15 +164,15 @@ class UnstructuredArchive(eqx.Module):
     def add(
         self,
         genotypes: Genotypes,
-        descriptors: Descriptors,
         fitness: Fitness,
+        descriptors: Descriptors,
         extras: PyTree = None,
     ) -> tuple[UnstructuredArchive, AddStatus, Improvement]:
         """Insert a batch by the rules above, then run the size control; returns status and improvement.
 
         ``extras`` (leading batch axis; ``None``: none) are stored with the admitted candidates.
         """
-        archive, status, improvement = self._insert(genotypes, descriptors, fitness, extras)
+        archive, status, improvement = self._insert(genotypes, fitness, descriptors, extras)
         additions = self.additions + 1
         threshold, previous_error = self.threshold, self.previous_error
         if self.control:
@@ -190,8 +191,8 @@ class UnstructuredArchive(eqx.Module):
     def _insert(
         self,
         genotypes: Genotypes,
-        descriptors: Descriptors,
         fitness: Fitness,
+        descriptors: Descriptors,
         extras: PyTree,
     ) -> tuple[UnstructuredArchive, AddStatus, Improvement]:
         """Rules 1-6 with the current ``l``; the size control's state is left as it is."""
@@ -223,11 +224,7 @@ class UnstructuredArchive(eqx.Module):
 
         wants = survives & close & (second >= limit)
         claim = jnp.where(wants, nearest, capacity)
-        best = jax.ops.segment_max(score, claim, num_segments=capacity + 1)
-        first_best = jax.ops.segment_min(
-            jnp.where(score == best[claim], candidate, batch), claim, num_segments=capacity + 1
-        )
-        improves = wants & (first_best[claim] == candidate) & (score > incumbent)
+        improves = wants & best_of_batch(score, claim, capacity) & (score > incumbent)
         improved = jnp.zeros(capacity + 1, bool).at[jnp.where(improves, nearest, capacity)].set(True)[:-1]
 
         # 5. Novel candidates, most novel first, take the free slots in ascending order.
@@ -271,7 +268,7 @@ class UnstructuredArchive(eqx.Module):
         )
         status = jnp.where(improves, IMPROVED, jnp.where(takes_free | replaces, NEW_NICHE, NOT_ADDED))
 
-        return store(self, target, genotypes, descriptors, fitness, extras), status, improvement
+        return store(self, target, genotypes, fitness, descriptors, extras), status, improvement
 
     def redescribe(self, descriptors: Float[Array, "niche descriptor"]) -> UnstructuredArchive:
         """The stored elites re-inserted under new ``descriptors`` into an emptied archive.
@@ -284,11 +281,11 @@ class UnstructuredArchive(eqx.Module):
         # Without the barrier XLA constant-folds the empty archive's capacity x capacity
         # crowding at compile time (seconds, and an alarm on stderr).
         empty = jax.lax.optimization_barrier(emptied(self))
-        return empty._insert(self.genotypes, descriptors, self.fitness, self.extras)[0]
+        return empty._insert(self.genotypes, self.fitness, descriptors, self.extras)[0]
 
-    def sample(self, n: int, *, key: Key) -> Genotypes:
+    def sample(self, n: int, *, key: Key) -> Elites:
         """``n`` elites drawn uniformly (with replacement) among the filled slots."""
-        return sample_elites(self.fitness, self.genotypes, n, key=key)
+        return sample_elites(self, n, key=key)
 
     def metrics(self, offset: float) -> dict[str, Float[Array, ""]]:
         """Max and mean fitness, QD score (sum of fitness - offset), coverage (filled / capacity),

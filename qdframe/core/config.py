@@ -13,15 +13,17 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeAlias
 
+import numpy as np
 from jaxtyping import PyTree
 from pydantic import BaseModel, ConfigDict
 
 from .protocols import Archive, Descriptor, Emitter, Logger, Scorer, Task
+from .spaces import AbstractSpace
 from .types import Genotypes, Key
 
 if TYPE_CHECKING:
     from ..experiment import Experiment
-    from .results import RunResult
+    from .results import RunOptions, RunResult
 
 
 TaskKind: TypeAlias = Literal["episodic", "black-box"]
@@ -108,8 +110,12 @@ class EmitterConfig(ComponentConfig):
     group: ClassVar[str] = "emitters"
 
     @abc.abstractmethod
-    def build(self, env: Task, batch_size: int) -> Emitter:
-        """Make the emitter for ``env``, proposing ``batch_size`` offspring per generation."""
+    def build(self, env: Task, space: AbstractSpace, batch_size: int) -> Emitter:
+        """Make the emitter for ``env``, proposing ``batch_size`` offspring per generation.
+
+        ``space`` is where the descriptors lie (the experiment's descriptor's), for
+        an emitter that conditions on them or steps through them.
+        """
 
 
 class LoggerConfig(ComponentConfig):
@@ -131,10 +137,22 @@ class AlgorithmConfig(ComponentConfig):
 
     ``unused`` names the `Experiment` fields the algorithm ignores: setting one is
     refused at validation (PPO has no descriptor, archive or emitter).
+    ``keeps_archive`` says what a run produces: an archive of elites (MAP-Elites),
+    or one trained policy (PPO); reports and inspection read it, never the name.
     """
 
     group: ClassVar[str] = "algorithms"
     unused: ClassVar[tuple[str, ...]] = ()
+    keeps_archive: ClassVar[bool] = True
+
+    @classmethod
+    def budget(cls, generation: np.ndarray, repeats: int) -> np.ndarray:
+        """The transitions each ``metrics.csv`` row has seen, in units of ``batch_size x episode_length``.
+
+        A QD row of generation ``g`` has seen the initial population and ``g``
+        generations, ``g + 1`` units, times ``repeats`` rollouts per policy.
+        """
+        return (generation + 1) * repeats
 
     def check(self, experiment: Experiment) -> None:
         """Refuse, with a `ValueError`, an ``experiment`` this algorithm cannot run (at validation)."""
@@ -143,16 +161,16 @@ class AlgorithmConfig(ComponentConfig):
         """Build ``experiment``'s components and initial state; only an algorithm with a loop does."""
         raise ValueError(f"build assembles MAP-Elites; a {self.name} experiment runs with run()")
 
+    def parts(self, experiment: Experiment) -> Any:
+        """``experiment``'s components before anything is evaluated, for an ask/tell loop run from outside."""
+        raise ValueError(f"parts are MAP-Elites'; a {self.name} experiment runs with run()")
+
     @abc.abstractmethod
     def run(
         self,
         experiment: Experiment,
         seeds: list[int] | None,
-        *,
-        parallel: int | None,
-        progress: bool,
-        resume: bool,
-        overwrite: bool,
+        options: RunOptions,
     ) -> list[RunResult]:
         """Run ``experiment`` once (``seeds`` ``None``) or once per seed, writing to its ``output_dir``."""
 

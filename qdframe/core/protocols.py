@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import ClassVar, Protocol, TypeAlias, runtime_checkable
 
 from brax.envs.base import State
+from jax.sharding import NamedSharding
 from jaxtyping import Array, Bool, Float, Int, PyTree
 
 from .spaces import AbstractSpace
@@ -22,22 +23,23 @@ from .types import (
     AddStatus,
     Bounds,
     Descriptors,
+    Elites,
     Evaluation,
     Fitness,
     Genotypes,
     Improvement,
     Key,
     Keys,
-    Layout,
     MetricRows,
     Rollout,
+    TaskFacts,
     Trace,
 )
 
 
 @runtime_checkable
 class Env(Protocol):
-    """A task: Brax's ``Env`` interface plus the facts an experiment needs.
+    """An episodic task: Brax's ``Env`` interface, its spaces, its score, and its benchmark's `TaskFacts`.
 
     ``reset``/``step`` follow Brax exactly, so Brax's wrappers and training code
     run on any task. ``fitness`` turns a scored `Rollout` into the archive's
@@ -72,18 +74,8 @@ class Env(Protocol):
         ...
 
     @property
-    def solved_threshold(self) -> float:
-        """Best fitness from which the task counts as solved."""
-        ...
-
-    @property
-    def fitness_offset(self) -> float:
-        """Subtracted from each elite's fitness in the QD score, so that filled niches count positively."""
-        ...
-
-    @property
-    def position_bounds(self) -> Bounds:
-        """``(low, high)`` of the ``position`` extra (the custom descriptor's box)."""
+    def facts(self) -> TaskFacts:
+        """The benchmark's facts: solved threshold, QD-score offset, position box, floor plan."""
         ...
 
     @property
@@ -99,11 +91,6 @@ class Env(Protocol):
     @property
     def rollout_extras(self) -> tuple[str, ...]:
         """Names of the ``state.info`` entries recorded after each step."""
-        ...
-
-    @property
-    def layout(self) -> Layout | None:
-        """The floor plan for plots, or ``None``."""
         ...
 
     def fitness(self, rollout: Rollout) -> Float[Array, " batch"]:
@@ -139,13 +126,8 @@ class BlackBox(Protocol):
         ...
 
     @property
-    def solved_threshold(self) -> float:
-        """Best fitness from which the task counts as solved."""
-        ...
-
-    @property
-    def fitness_offset(self) -> float:
-        """Subtracted from each elite's fitness in the QD score, so that filled niches count positively."""
+    def facts(self) -> TaskFacts:
+        """The benchmark's facts: solved threshold and QD-score offset."""
         ...
 
     def evaluate(
@@ -262,8 +244,8 @@ class Archive(Protocol):
     def add(
         self,
         genotypes: Genotypes,
-        descriptors: Descriptors,
         fitness: Fitness,
+        descriptors: Descriptors,
         extras: PyTree = None,
     ) -> tuple[Archive, AddStatus, Improvement]:
         """The archive with the candidates that earned a place, each one's status and improvement.
@@ -280,8 +262,8 @@ class Archive(Protocol):
         """
         ...
 
-    def sample(self, n: int, *, key: Key) -> Genotypes:
-        """``n`` elites to vary."""
+    def sample(self, n: int, *, key: Key) -> Elites:
+        """``n`` elites to vary, drawn with their fitness and descriptors."""
         ...
 
     def metrics(self, offset: float) -> dict[str, Float[Array, ""]]:
@@ -294,7 +276,7 @@ class Emitter(Protocol):
     """Proposes offspring (``ask``) and learns from how they fared (``tell``).
 
     ``state`` carries what the emitter learns (a TD3 critic and replay buffer,
-    an optimiser's moments; ``None`` for the iso-line GA). What it is told is an
+    an optimizer's moments; ``None`` for the iso-line GA). What it is told is an
     `Evaluation`: genotypes, fitness, descriptors, full `Rollout`, and each
     candidate's `AddStatus` and improvement.
     """
@@ -318,6 +300,20 @@ class Emitter(Protocol):
 
     def tell(self, state: PyTree, archive: Archive, evaluation: Evaluation, *, key: Key) -> PyTree:
         """The state after seeing how its offspring fared (``archive`` already holds them)."""
+        ...
+
+
+@runtime_checkable
+class SplitsByRow(Protocol):
+    """State whose rows the devices sharing a batch may hold apart, each its share (a replay buffer).
+
+    The loop's placement (`qdframe.engine.placement.Placement.spread`) calls
+    ``split_rows`` on every such node of a state; the node lays out its rows, or
+    returns itself where they do not split evenly.
+    """
+
+    def split_rows(self, rows: NamedSharding) -> SplitsByRow:
+        """This state with its row-indexed arrays laid out by ``rows`` (split along their first axis)."""
         ...
 
 

@@ -1,4 +1,4 @@
-"""What a run returns: its final state and its metrics, one row per generation."""
+"""How a run is carried out (`RunOptions`) and what it returns (`RunResult`)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,22 @@ from pathlib import Path
 
 import numpy as np
 from jaxtyping import PyTree
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run is carried out, never what it computes: the same options give the same results.
+
+    ``progress`` shows a progress bar; ``resume`` continues from the newest
+    readable checkpoint in the output directory; ``overwrite`` replaces an output
+    directory that holds another run; ``parallel`` is how many seeds run side by
+    side as one program (``None``: as many as fit in memory).
+    """
+
+    progress: bool = True
+    resume: bool = False
+    overwrite: bool = False
+    parallel: int | None = None
 
 
 @dataclass(frozen=True)

@@ -136,6 +136,22 @@ class Layout(NamedTuple):
     goal_size: float = 0.0
 
 
+class TaskFacts(NamedTuple):
+    """What a benchmark states about a task besides its dynamics; reports, descriptors and plots read it.
+
+    ``solved_threshold`` is the best fitness from which a run counts as solved;
+    ``fitness_offset`` is subtracted from each elite's fitness in the QD score, so
+    that filled niches count positively; ``position_bounds`` is the box of the
+    ``position`` extra (the custom descriptor's), ``None`` for a task that records
+    none; ``layout`` is the floor plan for plots, ``None`` for none.
+    """
+
+    solved_threshold: float
+    fitness_offset: float
+    position_bounds: Bounds | None = None
+    layout: Layout | None = None
+
+
 AddStatus: TypeAlias = Int[Array, " batch"]
 """What an archive did with each candidate: 0 not added, 1 improved a niche, 2 new niche."""
 
@@ -150,11 +166,19 @@ status 0 and a positive improvement; status 1 always comes with a positive one.
 """
 
 
+class Elites(eqx.Module):
+    """Rows of an archive, each an elite's genotype, fitness and descriptor: what `Archive.sample` draws."""
+
+    genotypes: Genotypes
+    fitness: Fitness
+    descriptors: Descriptors
+
+
 class Evaluation(eqx.Module):
     """One batch of candidates and how they fared: what emitters and learned descriptors are told.
 
-    ``rollout`` is the batch's full `Trace`: its `Rollout` (policy-major,
-    ``rollout.repeats`` rows per candidate), or a black-box task's
+    ``trace`` is what the batch's evaluation saw: its `Rollout` (policy-major,
+    ``trace.repeats`` rows per candidate), or a black-box task's
     `Measurements`; ``descriptors`` are the candidates' descriptors when they
     were inserted, ``status`` what the archive did with each (`AddStatus`) and
     ``improvement`` how much each beat its niche's elite (`Improvement`).
@@ -165,14 +189,14 @@ class Evaluation(eqx.Module):
     genotypes: Genotypes
     fitness: Fitness
     descriptors: Descriptors
-    rollout: Trace
+    trace: Trace
     status: AddStatus
     improvement: Improvement
 
     def slice(self, start: int, size: int) -> Evaluation:
-        """Candidates ``start ... start + size - 1``: rollout rows ``start*K ... (start+size)*K - 1``.
+        """Candidates ``start ... start + size - 1``: trace rows ``start*K ... (start+size)*K - 1``.
 
-        Every field has a leading candidate axis (the rollout ``K = repeats`` rows
+        Every field has a leading candidate axis (the trace ``K = repeats`` rows
         per candidate), so fields added later are sliced too.
         """
 

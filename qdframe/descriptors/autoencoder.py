@@ -30,7 +30,7 @@ class AutoencoderState(eqx.Module):
     """
 
     network: PyTree
-    optimiser: optax.OptState
+    opt_state: optax.OptState
     mean: Float[Array, " feature"]
     std: Float[Array, " feature"]
     loss: Float[Array, ""]
@@ -49,7 +49,7 @@ class Autoencoder(eqx.Module):
     ``batch_size`` elites drawn with replacement, on data normalised by its own
     mean and deviation. ``restart`` trains from the initial weights each time
     (as QDax's example passes its initial parameters to every training), and
-    ``keep_optimiser`` carries the ``optimiser``'s moments over (QDax starts fresh ones).
+    ``keep_opt_state`` carries the ``optimizer``'s moments over (QDax starts fresh ones).
     """
 
     initial: AbstractAutoencoder
@@ -63,9 +63,9 @@ class Autoencoder(eqx.Module):
     late_after: int = eqx.field(static=True)
     steps_per_epoch: int = eqx.field(static=True)
     batch_size: int = eqx.field(static=True)
-    optimiser: optax.GradientTransformation = eqx.field(static=True)
+    optimizer: optax.GradientTransformation = eqx.field(static=True)
     restart: bool = eqx.field(static=True)
-    keep_optimiser: bool = eqx.field(static=True)
+    keep_opt_state: bool = eqx.field(static=True)
     learned: ClassVar[bool] = True
 
     @property
@@ -109,7 +109,7 @@ class Autoencoder(eqx.Module):
         network = eqx.filter(self.initial, eqx.is_array)
         empty = AutoencoderState(
             network=network,
-            optimiser=self.optimiser.init(network),
+            opt_state=self.optimizer.init(network),
             mean=jnp.zeros(data.shape[-1]),
             std=jnp.ones(data.shape[-1]),
             loss=jnp.full((), jnp.nan),
@@ -159,36 +159,36 @@ class Autoencoder(eqx.Module):
         state = eqx.tree_at(lambda s: (s.mean, s.std), state, (mean, std))
         normalised = self._normalised(state, data)
         network = eqx.filter(self.initial, eqx.is_array) if self.restart else state.network
-        optimiser = state.optimiser if self.keep_optimiser else self.optimiser.init(network)
+        opt_state = state.opt_state if self.keep_opt_state else self.optimizer.init(network)
         static = eqx.filter(self.initial, eqx.is_array, inverse=True)
         draw = jnp.where(jnp.any(valid), weight, 1.0)
 
         def step(carry, rows):
-            network, optimiser = carry
+            network, opt_state = carry
             loss, grads = eqx.filter_value_and_grad(lambda n: eqx.combine(n, static).loss(normalised[rows]))(
                 network
             )
-            return descend(self.optimiser, grads, optimiser, network), loss
+            return descend(self.optimizer, grads, opt_state, network), loss
 
         def epoch(carry, inputs):
             index, epoch_key = inputs
 
             def run(carry):
-                network, optimiser, _ = carry
+                network, opt_state, _ = carry
                 rows = jax.random.choice(
                     epoch_key, data.shape[0], (self.steps_per_epoch, self.batch_size), p=draw / jnp.sum(draw)
                 )
-                (network, optimiser), losses = jax.lax.scan(step, (network, optimiser), rows)
-                return network, optimiser, jnp.mean(losses)
+                (network, opt_state), losses = jax.lax.scan(step, (network, opt_state), rows)
+                return network, opt_state, jnp.mean(losses)
 
             return jax.lax.cond(index < epochs, run, lambda c: c, carry), None
 
         most = max(self.epochs, self.late_epochs)
-        start = (network, optimiser, state.loss)
-        (network, optimiser, loss), _ = jax.lax.scan(
+        start = (network, opt_state, state.loss)
+        (network, opt_state, loss), _ = jax.lax.scan(
             epoch, start, (jnp.arange(most), jax.random.split(key, most))
         )
-        return AutoencoderState(network=network, optimiser=optimiser, mean=mean, std=std, loss=loss)
+        return AutoencoderState(network=network, opt_state=opt_state, mean=mean, std=std, loss=loss)
 
 
 class AutoencoderConfig(DescriptorConfig):
@@ -221,17 +221,18 @@ class AutoencoderConfig(DescriptorConfig):
     )
     base: PositiveInt = Field(default=10, description="trainings at base x 1, 3, 6, 10, ... generations")
     restart: bool = Field(default=False, description="train from the initial weights every time")
-    keep_optimiser: bool = Field(default=False, description="carry Adam's moments from one training on")
+    keep_opt_state: bool = Field(default=False, description="carry Adam's moments from one training on")
 
     def build(self, env: Env, *, key: Key) -> Autoencoder:
         """An untrained autoencoder sized for ``env``'s subsampled observations."""
         dims = min(self.observation_dims, env.observation_size)
         if self.inputs != "observations" and "position" not in env.rollout_extras:
             raise ValueError(f"inputs {self.inputs!r} needs the task's 'position' extra, which it lacks")
+        position = len(env.facts.position_bounds[0]) if env.facts.position_bounds else 0
         features = {
             "observations": dims,
-            "position": len(env.position_bounds[0]),
-            "observations-and-position": dims + len(env.position_bounds[0]),
+            "position": position,
+            "observations-and-position": dims + position,
         }[self.inputs]
         time = -(-env.episode_length // self.every)
         if self.network == "lstm":
@@ -252,7 +253,7 @@ class AutoencoderConfig(DescriptorConfig):
             late_after=self.late_after,
             steps_per_epoch=self.steps_per_epoch,
             batch_size=self.batch_size,
-            optimiser=adam(self.learning_rate),
+            optimizer=adam(self.learning_rate),
             restart=self.restart,
-            keep_optimiser=self.keep_optimiser,
+            keep_opt_state=self.keep_opt_state,
         )

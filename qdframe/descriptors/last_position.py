@@ -36,5 +36,5 @@ class LastPositionConfig(DescriptorConfig):
         """The descriptor bounded by the task's position bounds."""
         if "position" not in env.rollout_extras:
             raise ValueError(f"task {type(env).__name__} records no 'position' for last-position")
-        low, high = env.position_bounds
+        low, high = env.facts.position_bounds
         return LastPosition(space=Box(jnp.asarray(low), jnp.asarray(high)))

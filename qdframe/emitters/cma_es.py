@@ -3,44 +3,10 @@
 Several independent CMA-ES searches adapt Gaussians towards offspring that
 improve the archive, with the semantics of pyribs' ``EvolutionStrategyEmitter``
 (ranking by improvement, ``mu`` or ``filter`` parent selection, restarts at an
-archive elite). The CMA-ES update is evosax's (``evosax.algorithms.CMA_ES``):
-its ``tell`` runs unchanged; what pyribs needs and evosax fixes at construction
-is supplied from outside:
-
-- the parent count. evosax builds its recombination weights once (``mu =
-  lambda / 2``, negative weights for the rest). Here `cma_es_params` makes its
-  ``Params`` per ``tell`` from a traced parent count ``k`` (weights ``log(k +
-  0.5) - log(i + 1)`` for ranks ``i < k``, normalised, 0 beyond: no negative
-  weights, as in pyribs; ``mu_eff`` and the learning rates by evosax's
-  formulas), and the offspring's ranks go in as evosax's fitness, so its
-  ``weights`` fitness shaping gives the offspring ranked ``i`` the ``i``-th
-  weight. ``mu`` selection takes ``k = lambda // 2`` (pyribs; for an even
-  lambda evosax's own positive weights, for an odd one evosax's would be
-  ``log((lambda + 1) / 2) - log(i + 1)``); ``filter`` takes as many parents as
-  offspring were admitted, the best ranked (pyribs);
-- the eigendecomposition. evosax decomposes ``C`` in every ``ask`` and keeps
-  the result in the state an ``ask`` returns; the `Emitter` protocol's ``ask``
-  returns none, so here evosax's ``eigen_decomposition`` runs at the end of a
-  ``tell`` and ``ask`` samples with the stored ``B``, ``D`` by evosax's
-  equations (39-40). It runs every `decomposition_period` tells, as pyribs
-  decomposes lazily (every third generation at 36 offspring in 100
-  dimensions): in 100 dimensions the decompositions are most of a ``tell``'s
-  time. All instances decompose on the same tells, so the skipped ones cost nothing;
-- numerics. evosax is not written for strict dtype or rank promotion, so its
-  calls run under standard promotion (`evosax_numerics`).
-
-Where this differs from pyribs 0.12.2's own CMA-ES (``ribs.emitters.opt``):
-pyribs squares ``c1`` in its rank-one term (``c1 * outer(pc, pc)`` times ``c1``
-again), updates the step size by ``exp(min(1, cs / damps * (|ps|^2 / n - 1) /
-2))`` and tests ``hsig`` on ``|ps|^2 / n``, where evosax uses ``c1`` once,
-``exp(cs / damps * (|ps| / chi_n - 1))`` and ``|ps| / chi_n``; this
-emitter decomposes with evosax's clipping and ``1e-8`` diagonal loading (so
-the condition-number test, ``> 1e14``, fires only for a ``C`` whose largest
-eigenvalue passes about ``1e6``). Ties in the ranking keep
-the offspring's order (pyribs reverses them); an offspring whose fitness is not
-finite is ranked last and never moves the distribution; an instance whose state
-is no longer finite restarts. No solution bounds: a task clips what it
-evaluates.
+archive elite). The update is evosax's CMA-ES (``evosax.algorithms.CMA_ES``),
+its ``tell`` unchanged; the parent count, the eigendecomposition's timing and
+the numerics are supplied from outside (`cma_es_params`, `evosax_numerics`).
+``docs/differences.md`` says how, and where the result differs from pyribs'.
 """
 
 from __future__ import annotations
@@ -62,6 +28,7 @@ from pydantic import Field, PositiveInt
 
 from ..core.config import EmitterConfig, TaskKind
 from ..core.protocols import Archive, Task
+from ..core.spaces import AbstractSpace
 from ..core.types import AddStatus, Evaluation, Genotypes, Improvement, Key
 
 Ranking = Literal["improvement", "two-stage-improvement"]
@@ -251,7 +218,7 @@ class CMAES(eqx.Module):
 
     def init(self, archive: Archive, evaluation: Evaluation, *, key: Key) -> CMAESState:
         """Each instance at an elite sampled from ``archive``, step size ``sigma0``, identity covariance."""
-        starts = _flat(archive.sample(self.instances, key=key))
+        starts = _flat(archive.sample(self.instances, key=key).genotypes)
         dim = starts.shape[1]
         eye = jnp.broadcast_to(jnp.eye(dim, dtype=starts.dtype), (self.instances, dim, dim))
         zeros = jnp.zeros_like(starts)
@@ -302,7 +269,7 @@ class CMAES(eqx.Module):
         search = jax.vmap(self._update_one)(_as_evosax(state), flat, status, improvement, fitness)
         due = (state.tells + 1) % decomposition_period(self.population, flat.shape[2]) == 0
         search = jax.lax.cond(due, jax.vmap(_decomposed), lambda search: search, search)
-        starts = _flat(archive.sample(self.instances, key=key))
+        starts = _flat(archive.sample(self.instances, key=key).genotypes)
         search, restarts = jax.vmap(self._restart_one)(
             search, state.restarts, status, improvement, fitness, starts
         )
@@ -449,7 +416,7 @@ class CMAESConfig(EmitterConfig):
     selection: Selection = "filter"
     restart: Restart = "no-improvement"
 
-    def build(self, env: Task, batch_size: int) -> CMAES:
+    def build(self, env: Task, space: AbstractSpace, batch_size: int) -> CMAES:
         """``instances`` searches of ``batch_size // instances`` offspring each."""
         return CMAES(
             batch_size=batch_size,

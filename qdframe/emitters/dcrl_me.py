@@ -49,8 +49,8 @@ Where qdframe differs from QDax, and why:
 - The critic and actor initialisations are QDax's distributions (``lecun-uniform``,
   zero biases), not its draws.
 
-Supported: a bounded descriptor of ``descriptor_bounds`` (by default the task's
-``position`` box, the custom descriptor's) and a policy with one linear layer on the
+Supported: a descriptor within ``descriptor_bounds`` (by default the smallest box
+holding the descriptor's space) and a policy with one linear layer on the
 observation (an ``mlp``); anything else is refused with an error naming the field.
 """
 
@@ -61,17 +61,18 @@ from typing import Literal
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float, Int, PyTree
+from jaxtyping import Array, Float, PyTree
 from pydantic import Field, PositiveFloat, field_validator, model_validator
 
 from ..core.config import EmitterConfig
 from ..core.protocols import Archive, Env
+from ..core.spaces import AbstractSpace
 from ..core.types import Evaluation, Genotypes, Key
 from ..nn.layers import linear
 from ..nn.replay import Transitions
 from .iso_line import IsoLineConfig
 from .mixture import Mixture
-from .td3 import TD3, TD3Config, TD3State, TwinCritic
+from .td3 import CRITIC_INIT, TD3, TD3Config, TD3State, TwinCritic
 
 
 def similarity(
@@ -102,13 +103,13 @@ def input_layer(policy: PyTree, observation_size: int) -> int:
 class DCRLState(eqx.Module):
     """What the emitter learns (``learner``: TD3's state over conditioned observations) and its next batch.
 
-    ``parents`` are the archive rows the next policy-gradient offspring start from;
+    ``parents`` are the elites the next policy-gradient offspring start from;
     ``targets`` the raw descriptors the next batch aims at (the parents' own, then
     the actor injection's).
     """
 
     learner: TD3State
-    parents: Int[Array, " pg"]
+    parents: Genotypes
     targets: Float[Array, "batch descriptor"]
 
 
@@ -157,8 +158,7 @@ class DCRL(eqx.Module):
             raise ValueError(
                 f"descriptor_bounds: dcrl-me conditions on the archive's descriptor, which has "
                 f"{evaluation.descriptors.shape[1]} coordinates, but its bounds have {self.descriptor_size}; "
-                "give descriptor_bounds for this descriptor (the default is the task's position box, "
-                "for last-position)"
+                "give descriptor_bounds for this descriptor, or none for the box of its space"
             )
         template = jax.tree.map(lambda leaf: leaf[0], evaluation.genotypes)
         input_layer(template, self.observation_size)
@@ -182,7 +182,7 @@ class DCRL(eqx.Module):
             linear(
                 joint if i == 0 else layer.in_features,
                 layer.out_features,
-                init=self.learner.critic_init,
+                init=CRITIC_INIT,
                 use_bias=layer.use_bias,
                 key=k,
             )
@@ -190,17 +190,15 @@ class DCRL(eqx.Module):
         ]
         return eqx.tree_at(linears, template, fresh)
 
-    def plan(
-        self, archive: Archive, *, key: Key
-    ) -> tuple[Int[Array, " pg"], Float[Array, "batch descriptor"]]:
-        """The next batch: ``pg_batch`` parent rows, and the descriptors it aims at (parents', then drawn).
+    def plan(self, archive: Archive, *, key: Key) -> tuple[Genotypes, Float[Array, "batch descriptor"]]:
+        """The next batch: ``pg_batch`` parents, and the descriptors it aims at (parents', then drawn).
 
         Two independent uniform draws among the filled niches, as QDax's two ``select`` calls.
         """
         parents_key, injected_key = jax.random.split(key)
-        parents = filled_rows(archive.filled, self.pg_batch, key=parents_key)
-        injected = filled_rows(archive.filled, self.ai_batch, key=injected_key)
-        return parents, archive.descriptors[jnp.concatenate([parents, injected])]
+        parents = archive.sample(self.pg_batch, key=parents_key)
+        injected = archive.sample(self.ai_batch, key=injected_key)
+        return parents.genotypes, jnp.concatenate([parents.descriptors, injected.descriptors])
 
     def store(
         self, state: TD3State, evaluation: Evaluation, targets: Float[Array, "batch descriptor"]
@@ -212,7 +210,7 @@ class DCRL(eqx.Module):
         (``d`` its descriptor; ``shaped``: ``reward_offset`` added, clipped at 0 with
         ``clip_rewards``).
         """
-        rollout = evaluation.rollout
+        rollout = evaluation.trace
         repeats = rollout.repeats
         reached = self.normalise(evaluation.descriptors)
         aimed = self.normalise(targets)
@@ -251,13 +249,12 @@ class DCRL(eqx.Module):
 
     def ask(self, state: DCRLState, archive: Archive, *, key: Key) -> Genotypes:
         """The planned parents improved towards their own descriptors, then the actor injected at targets."""
-        parents = jax.tree.map(lambda leaf: leaf[state.parents], archive.genotypes)
         aims = self.normalise(state.targets)
         steps = self.learner.pg_training_steps
         keys = jax.random.split(key, steps)
         batch = self.learner.transitions_batch
         observations = jax.vmap(lambda k: state.learner.buffer.sample(batch, key=k).observations)(keys)
-        improved = self.improve(state.learner.critic, parents, observations, aims[: self.pg_batch])
+        improved = self.improve(state.learner.critic, state.parents, observations, aims[: self.pg_batch])
         template = jax.tree.map(lambda leaf: leaf[0], archive.genotypes)
         injected = jax.vmap(lambda aim: self.inject(state.learner.actor, template, aim))(
             aims[self.pg_batch :]
@@ -302,12 +299,6 @@ class DCRL(eqx.Module):
         return eqx.tree_at(slots, template, folded)
 
 
-def filled_rows(filled: Bool[Array, " niche"], n: int, *, key: Key) -> Int[Array, " n"]:
-    """``n`` rows drawn uniformly (with replacement) among the ``filled`` ones (any row if none is)."""
-    weights = jnp.where(jnp.any(filled), filled, True).astype(jnp.float32)
-    return jax.random.choice(key, filled.shape[0], (n,), p=weights / jnp.sum(weights))
-
-
 DCRL_TD3 = {
     "critic_hidden": (256, 256),
     "transitions_batch": 100,
@@ -325,8 +316,7 @@ class DCRLMEConfig(EmitterConfig):
     64, 64 and 128 of 256). ``td3`` holds the learning options, `TD3Config`'s, at QDax
     0.5.0's ``DCRLMEConfig`` defaults (`DCRL_TD3` where they differ from the paper's
     TD3): ``transitions_batch`` is QDax's ``batch_size``, ``greedy_learning_rate`` its
-    ``actor_learning_rate``. ``td3.train_on_init`` and ``td3.greedy_start`` stay at
-    their defaults: the conditioned actor starts afresh and nothing trains on ``init``.
+    ``actor_learning_rate``.
     """
 
     name: Literal["dcrl-me"] = "dcrl-me"
@@ -335,8 +325,8 @@ class DCRLMEConfig(EmitterConfig):
     lengthscale: PositiveFloat = 0.1
     descriptor_bounds: tuple[tuple[float, ...], tuple[float, ...]] | None = Field(
         default=None,
-        description="(lower, upper) of the descriptor the networks are conditioned on; None: the task's "
-        "position box (the last-position descriptor's)",
+        description="(lower, upper) of the descriptor the networks are conditioned on; None: the "
+        "smallest box holding the descriptor's space",
     )
     reward_offset: float = Field(
         default=0.0, description="added to every reward the critic learns (QDax: 2.3431 on Point-Maze)"
@@ -368,11 +358,6 @@ class DCRLMEConfig(EmitterConfig):
                 raise ValueError(
                     f"descriptor_bounds: need lower < upper, coordinate by coordinate, got {lower}, {upper}"
                 )
-        unused = [name for name in ("train_on_init", "greedy_start") if name in self.td3.model_fields_set]
-        if unused:
-            raise ValueError(
-                f"td3.{', td3.'.join(unused)}: not used by dcrl-me, whose conditioned actor starts afresh"
-            )
         return self
 
     def shares(self, batch_size: int) -> tuple[int, int, int]:
@@ -386,22 +371,24 @@ class DCRLMEConfig(EmitterConfig):
             )
         return pg, ai, ga
 
-    def build(self, env: Env, batch_size: int) -> Mixture:
+    def build(self, env: Env, space: AbstractSpace, batch_size: int) -> Mixture:
         """The conditioned emitter for its shares of ``batch_size`` (told the whole batch), then the GA."""
         pg, ai, ga = self.shares(batch_size)
-        dcrl = self.emitter(pg, ai, env.observation_size, env.action_size, self.bounds(env))
-        return Mixture(emitters=(dcrl, self.iso_line.build(env, ga)), sees_all=(True, False))
+        dcrl = self.emitter(pg, ai, env.observation_size, env.action_size, self.bounds(space))
+        return Mixture(emitters=(dcrl, self.iso_line.build(env, space, ga)), sees_all=(True, False))
 
-    def bounds(self, env: Env) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """``descriptor_bounds``, or the task's position box."""
+    def bounds(self, space: AbstractSpace) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """``descriptor_bounds``, or the smallest box holding the descriptor's ``space``."""
         if self.descriptor_bounds is not None:
             return self.descriptor_bounds
-        if "position" not in env.rollout_extras:
+        try:
+            lower, upper = space.bounding_box(descriptor="conditioning")
+        except ValueError:
             raise ValueError(
-                f"descriptor_bounds: task {type(env).__name__} records no position, so there is no default "
-                "box for the descriptor dcrl-me conditions on; give descriptor_bounds"
-            )
-        return tuple(env.position_bounds[0]), tuple(env.position_bounds[1])
+                f"descriptor_bounds: the descriptor's {type(space).__name__} space has no box, so there is "
+                "no default for the descriptor dcrl-me conditions on; give descriptor_bounds"
+            ) from None
+        return tuple(map(float, lower)), tuple(map(float, upper))
 
     def emitter(
         self,

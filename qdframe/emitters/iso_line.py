@@ -10,6 +10,7 @@ from pydantic import Field
 
 from ..core.config import EmitterConfig, TaskKind
 from ..core.protocols import Archive, Task
+from ..core.spaces import AbstractSpace
 from ..core.types import Evaluation, Genotypes, Key
 
 
@@ -32,8 +33,8 @@ class IsoLine(eqx.Module):
     def ask(self, state: None, archive: Archive, *, key: Key) -> Genotypes:
         """``batch_size`` offspring of uniformly drawn elites."""
         parents_key, partners_key, iso_key, line_key = jax.random.split(key, 4)
-        parents = archive.sample(self.batch_size, key=parents_key)
-        partners = archive.sample(self.batch_size, key=partners_key)
+        parents = archive.sample(self.batch_size, key=parents_key).genotypes
+        partners = archive.sample(self.batch_size, key=partners_key).genotypes
         line = jax.random.normal(line_key, (self.batch_size,))
         leaves, treedef = jax.tree.flatten(parents)
         iso_keys = jax.random.split(iso_key, len(leaves))
@@ -64,6 +65,6 @@ class IsoLineConfig(EmitterConfig):
     iso_sigma: float = Field(default=0.005, ge=0.0)
     line_sigma: float = Field(default=0.05, ge=0.0)
 
-    def build(self, env: Task, batch_size: int) -> IsoLine:
+    def build(self, env: Task, space: AbstractSpace, batch_size: int) -> IsoLine:
         """The emitter for ``batch_size`` offspring per generation."""
         return IsoLine(batch_size=batch_size, iso_sigma=self.iso_sigma, line_sigma=self.line_sigma)

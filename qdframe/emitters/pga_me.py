@@ -8,6 +8,7 @@ from pydantic import Field
 
 from ..core.config import EmitterConfig
 from ..core.protocols import Env
+from ..core.spaces import AbstractSpace
 from .iso_line import IsoLineConfig
 from .mixture import Mixture
 from .td3 import TD3Config
@@ -26,10 +27,10 @@ class PGAMEConfig(EmitterConfig):
     td3: TD3Config = Field(default_factory=TD3Config)
     iso_line: IsoLineConfig = Field(default_factory=IsoLineConfig)
 
-    def build(self, env: Env, batch_size: int) -> Mixture:
+    def build(self, env: Env, space: AbstractSpace, batch_size: int) -> Mixture:
         """The GA for ``int((1 - proportion_pg) * batch_size)`` offspring, TD3 for the rest (QDax's split)."""
         ga = int((1.0 - self.proportion_pg) * batch_size)
         pg = batch_size - ga
         # TD3's replay buffer takes every transition of the batch, the GA's offspring's too.
-        emitters = (self.td3.build(env, pg), self.iso_line.build(env, ga))
+        emitters = (self.td3.build(env, space, pg), self.iso_line.build(env, space, ga))
         return Mixture(emitters=emitters, sees_all=(True, False))

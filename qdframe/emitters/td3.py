@@ -6,11 +6,9 @@ together with a greedy actor. ``ask`` then gives each of ``batch_size - 1``
 elites ``pg_training_steps`` Adam steps up the critic's value of its own
 actions, and adds the greedy actor as the last offspring.
 
-The defaults do what QDax 0.5.0's PGA-ME emitter does (the stack the paper ran);
-``tests/test_td3.py`` checks one critic, greedy-actor and policy-gradient update
-against numbers recorded from QDax. qdframe's earlier choices stay available as
-options: ``target_update``, ``greedy_batch``, ``train_on_init``, ``greedy_start``,
-``truncation`` and ``critic_init`` (see ``docs/concepts.md``).
+It does what QDax 0.5.0's PGA-ME emitter does (the stack the paper ran);
+``tests/test_td3.py`` checks its critic, greedy-actor and policy-gradient updates
+against numbers recorded from QDax.
 
 In a policy-gradient step every offspring sees the same sampled states, so the
 critic's first layer is split into a state part, computed once per step for the
@@ -19,7 +17,7 @@ whole batch, and an action part, computed per offspring.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Final, Literal
 
 import equinox as eqx
 import jax
@@ -30,18 +28,22 @@ from pydantic import Field, PositiveFloat, PositiveInt
 
 from ..core.config import EmitterConfig
 from ..core.protocols import Archive, Env
+from ..core.spaces import AbstractSpace
 from ..core.types import Evaluation, Genotypes, Key, Rollout
 from ..nn.layers import Init, linear
 from ..nn.optimise import adam, descend
 from ..nn.replay import ReplayBuffer, Transitions
+
+CRITIC_INIT: Final[Init] = "lecun-uniform"
+"""How critics are drawn: flax's ``Dense`` default (LeCun-uniform weights, zero biases), as in QDax."""
 
 
 class QNetwork(eqx.Module):
     """``Q(s, a)``: an MLP over ``(s, a)`` whose first layer is split by input.
 
     ``features(s)`` is the state's share of the first layer; ``from_features``
-    finishes the value from it and an action. With ``lecun-uniform`` both parts
-    are drawn as one layer over the concatenated ``(s, a)``, as in QDax.
+    finishes the value from it and an action. Both parts are drawn on the fan-in of
+    the concatenated ``(s, a)``, as one layer of QDax's is.
     """
 
     state_layer: eqx.nn.Linear
@@ -116,7 +118,7 @@ class TwinCritic(eqx.Module):
 
 
 class TD3State(eqx.Module):
-    """What the emitter learns: critics, greedy actor, their targets and optimisers, the buffer.
+    """What the emitter learns: critics, greedy actor, their targets and optimizers, the buffer.
 
     ``steps`` counts critic steps over the whole run; the greedy actor steps on
     every ``policy_delay``-th.
@@ -126,8 +128,8 @@ class TD3State(eqx.Module):
     target_critic: TwinCritic
     actor: PyTree
     target_actor: PyTree
-    critic_optimizer: PyTree
-    actor_optimizer: PyTree
+    critic_opt_state: PyTree
+    actor_opt_state: PyTree
     buffer: ReplayBuffer
     steps: Int[Array, ""]
 
@@ -151,27 +153,10 @@ class TD3(eqx.Module):
     """Policy-gradient variation with a TD3 critic; ``batch_size`` includes the greedy actor.
 
     The critics, the greedy actor and each policy-gradient offspring descend with
-    their own optax transformation (``critic_optimiser``, ``greedy_optimiser``,
-    ``policy_optimiser``; Adam from `TD3Config`).
-
-    The options after ``policy_delay`` choose between QDax 0.5.0's behaviour
-    (each default) and qdframe's earlier one:
-
-    - ``target_update``: soft-update the target critic after ``every-critic-step``,
-      or only on ``delayed`` steps with the target actor (the TD3 paper's choice).
-    - ``greedy_batch``: the greedy actor's step draws a ``separate`` minibatch, or
-      reuses the critic step's (``shared``).
-    - ``train_on_init``: whether ``init`` already trains on the initial population
-      (QDax's ``init`` only stores their transitions, so its first ``ask`` climbs an
-      untrained critic).
-    - ``greedy_start``: the greedy actor starts as the initial population's
-      ``first-genotype``, or as a ``sampled-elite`` of the initial archive.
-    - ``truncation``: the TD error of a step cut by the time limit is masked out
-      (``mask``: it still counts in the mean, as zero), or bootstrapped from the true
-      next observation (``bootstrap``). QDax masks because its auto-reset wrapper
-      replaces that observation by a reset one; qdframe's rollouts keep it.
-    - ``critic_init``: ``lecun-uniform`` weights and zero biases (flax, as QDax), or
-      ``equinox``'s default initialisation.
+    their own optax transformation (``critic_optimizer``, ``greedy_optimizer``,
+    ``policy_optimizer``; Adam from `TD3Config`). As in QDax 0.5.0, the target
+    critic is soft-updated after every critic step, the greedy actor's step draws
+    its own minibatch, and a step cut by the time limit has its TD error masked out.
     """
 
     batch_size: int = eqx.field(static=True)
@@ -179,9 +164,9 @@ class TD3(eqx.Module):
     action_size: int = eqx.field(static=True)
     critic_hidden: tuple[int, ...] = eqx.field(static=True)
     replay_size: int = eqx.field(static=True)
-    critic_optimiser: optax.GradientTransformation = eqx.field(static=True)
-    greedy_optimiser: optax.GradientTransformation = eqx.field(static=True)
-    policy_optimiser: optax.GradientTransformation = eqx.field(static=True)
+    critic_optimizer: optax.GradientTransformation = eqx.field(static=True)
+    greedy_optimizer: optax.GradientTransformation = eqx.field(static=True)
+    policy_optimizer: optax.GradientTransformation = eqx.field(static=True)
     noise_clip: float = eqx.field(static=True)
     policy_noise: float = eqx.field(static=True)
     discount: float = eqx.field(static=True)
@@ -191,48 +176,38 @@ class TD3(eqx.Module):
     critic_training_steps: int = eqx.field(static=True)
     pg_training_steps: int = eqx.field(static=True)
     policy_delay: int = eqx.field(static=True)
-    target_update: Literal["every-critic-step", "delayed"] = eqx.field(static=True)
-    greedy_batch: Literal["separate", "shared"] = eqx.field(static=True)
-    train_on_init: bool = eqx.field(static=True)
-    greedy_start: Literal["first-genotype", "sampled-elite"] = eqx.field(static=True)
-    truncation: Literal["mask", "bootstrap"] = eqx.field(static=True)
-    critic_init: Init = eqx.field(static=True)
 
     def init(self, archive: Archive, evaluation: Evaluation, *, key: Key) -> TD3State:
-        """Fresh critics and a greedy actor; the initial population's transitions in the buffer.
+        """Fresh critics, the initial population's first policy as the greedy actor, its transitions stored.
 
-        With ``train_on_init``, the critics then train on them as after any generation.
+        Nothing trains yet, as in QDax: the first ``ask`` climbs an untrained critic.
         """
-        critic_key, actor_key, train_key = jax.random.split(key, 3)
-        if self.greedy_start == "first-genotype":
-            actor = jax.tree.map(lambda leaf: leaf[0], evaluation.genotypes)
-        else:
-            actor = jax.tree.map(lambda leaf: leaf[0], archive.sample(1, key=actor_key))
-        state = self._store(self.fresh_state(actor, critic_key=critic_key), evaluation.rollout)
-        return self.train(state, train_key) if self.train_on_init else state
+        critic_key, _ = jax.random.split(key)
+        actor = jax.tree.map(lambda leaf: leaf[0], evaluation.genotypes)
+        return self._store(self.fresh_state(actor, critic_key=critic_key), evaluation.trace)
 
     def fresh_state(self, actor: PyTree, *, critic_key: Key) -> TD3State:
         """A state with critics drawn from ``critic_key``, ``actor`` as the greedy actor, an empty buffer.
 
-        Targets are copies, optimisers fresh, no step taken: where `init` starts, and DCRL's too.
+        Targets are copies, optimizers fresh, no step taken: where `init` starts, and DCRL's too.
         """
         critic = TwinCritic(
-            self.observation_size, self.action_size, self.critic_hidden, init=self.critic_init, key=critic_key
+            self.observation_size, self.action_size, self.critic_hidden, init=CRITIC_INIT, key=critic_key
         )
         return TD3State(
             critic=critic,
             target_critic=jax.tree.map(jnp.copy, critic),
             actor=actor,
             target_actor=jax.tree.map(jnp.copy, actor),
-            critic_optimizer=self.critic_optimiser.init(critic),
-            actor_optimizer=self.greedy_optimiser.init(actor),
+            critic_opt_state=self.critic_optimizer.init(critic),
+            actor_opt_state=self.greedy_optimizer.init(actor),
             buffer=ReplayBuffer(self.replay_size, self.observation_size, self.action_size),
             steps=jnp.zeros((), jnp.int32),
         )
 
     def tell(self, state: TD3State, archive: Archive, evaluation: Evaluation, *, key: Key) -> TD3State:
         """Store the valid transitions of ``evaluation``, then train for ``critic_training_steps``."""
-        return self.train(self._store(state, evaluation.rollout), key)
+        return self.train(self._store(state, evaluation.trace), key)
 
     def _store(self, state: TD3State, rollout: Rollout) -> TD3State:
         transitions, valid = Transitions.from_rollout(rollout, reward_scale=self.reward_scale)
@@ -251,8 +226,6 @@ class TD3(eqx.Module):
         state = self.critic_step(state, batch, jax.random.normal(noise_key, batch.actions.shape))
 
         def delayed(state: TD3State) -> TD3State:
-            if self.greedy_batch == "shared":
-                return self.actor_step(state, batch)
             return self.actor_step(state, state.buffer.sample(self.transitions_batch, key=actor_key))
 
         return jax.lax.cond(state.steps % self.policy_delay == 0, delayed, lambda s: s, state)
@@ -268,48 +241,36 @@ class TD3(eqx.Module):
 
         The target is ``r + discount (1 - terminal) min(Q1', Q2')(s', clip(mu'(s') + eps, -1, 1))``
         with ``eps = clip(policy_noise * noise, -noise_clip, noise_clip)`` and the target
-        networks of ``state``. Under ``truncation="mask"`` truncated steps' errors are
-        zero but still count in the batch mean, as in QDax.
+        networks of ``state``. A truncated step's error is zero but still counts in the
+        batch mean, as in QDax, whose auto-reset wrapper replaces its ``s'`` by a reset one.
         """
         smoothing = jnp.clip(self.policy_noise * noise, -self.noise_clip, self.noise_clip)
         next_actions = jnp.clip(act(state.target_actor, batch.next_observations) + smoothing, -1.0, 1.0)
         next_values = jnp.minimum(*state.target_critic.values(batch.next_observations, next_actions))
         targets = jax.lax.stop_gradient(batch.rewards + self.discount * (1.0 - batch.terminals) * next_values)
-        kept = 1.0 - batch.truncations if self.truncation == "mask" else jnp.ones_like(targets)
+        kept = 1.0 - batch.truncations
         first, second = critic.values(batch.observations, batch.actions)
         return jnp.mean(((first - targets) * kept) ** 2) + jnp.mean(((second - targets) * kept) ** 2)
 
     def critic_step(self, state: TD3State, batch: Transitions, noise: Float[Array, "n action"]) -> TD3State:
-        """One Adam step of the critics on ``batch`` (and, by default, the target critic's soft update)."""
+        """One Adam step of the critics on ``batch``, then the target critic's soft update."""
         gradients = jax.grad(self.critic_loss)(state.critic, state, batch, noise)
-        critic, moments = descend(self.critic_optimiser, gradients, state.critic_optimizer, state.critic)
-        target = (
-            soft_update(state.target_critic, critic, self.soft_tau)
-            if self.target_update == "every-critic-step"
-            else state.target_critic
-        )
+        critic, moments = descend(self.critic_optimizer, gradients, state.critic_opt_state, state.critic)
+        target = soft_update(state.target_critic, critic, self.soft_tau)
         return eqx.tree_at(
-            lambda s: (s.critic, s.critic_optimizer, s.target_critic, s.steps),
+            lambda s: (s.critic, s.critic_opt_state, s.target_critic, s.steps),
             state,
             (critic, moments, target, state.steps + 1),
         )
 
     def actor_step(self, state: TD3State, batch: Transitions) -> TD3State:
-        """The greedy actor's Adam step up ``Q1`` on ``batch`` and its target's soft update.
-
-        Under ``target_update="delayed"`` the target critic is soft-updated here too.
-        """
+        """The greedy actor's Adam step up ``Q1`` on ``batch`` and its target's soft update."""
         gradients = jax.grad(value_loss)(state.actor, state.critic.first, batch.observations)
-        actor, moments = descend(self.greedy_optimiser, gradients, state.actor_optimizer, state.actor)
-        target_critic = (
-            soft_update(state.target_critic, state.critic, self.soft_tau)
-            if self.target_update == "delayed"
-            else state.target_critic
-        )
+        actor, moments = descend(self.greedy_optimizer, gradients, state.actor_opt_state, state.actor)
         return eqx.tree_at(
-            lambda s: (s.actor, s.actor_optimizer, s.target_actor, s.target_critic),
+            lambda s: (s.actor, s.actor_opt_state, s.target_actor),
             state,
-            (actor, moments, soft_update(state.target_actor, actor, self.soft_tau), target_critic),
+            (actor, moments, soft_update(state.target_actor, actor, self.soft_tau)),
         )
 
     def ask(self, state: TD3State, archive: Archive, *, key: Key) -> Genotypes:
@@ -320,7 +281,7 @@ class TD3(eqx.Module):
         training starts from the same key: a key reuse (a bug) not copied here.
         """
         parents_key, steps_key = jax.random.split(key)
-        parents = archive.sample(self.batch_size - 1, key=parents_key)
+        parents = archive.sample(self.batch_size - 1, key=parents_key).genotypes
         step_keys = jax.random.split(steps_key, self.pg_training_steps)
         observations = jax.vmap(lambda k: state.buffer.sample(self.transitions_batch, key=k).observations)(
             step_keys
@@ -363,11 +324,11 @@ class TD3(eqx.Module):
             def loss(policy: PyTree) -> Float[Array, ""]:
                 return -jnp.mean(jax.vmap(q.from_features)(state_features, act(policy, states)))
 
-            policy, moments = descend(self.policy_optimiser, jax.grad(loss)(policy), moments, policy)
+            policy, moments = descend(self.policy_optimizer, jax.grad(loss)(policy), moments, policy)
             return (policy, moments), None
 
         (policy, _), _ = jax.lax.scan(
-            step, (policy, self.policy_optimiser.init(policy)), (observations, features)
+            step, (policy, self.policy_optimizer.init(policy)), (observations, features)
         )
         return policy
 
@@ -393,14 +354,8 @@ class TD3Config(EmitterConfig):
     critic_training_steps: PositiveInt = 300
     pg_training_steps: PositiveInt = 100
     policy_delay: PositiveInt = 2
-    target_update: Literal["every-critic-step", "delayed"] = "every-critic-step"
-    greedy_batch: Literal["separate", "shared"] = "separate"
-    train_on_init: bool = False
-    greedy_start: Literal["first-genotype", "sampled-elite"] = "first-genotype"
-    truncation: Literal["mask", "bootstrap"] = "mask"
-    critic_init: Init = "lecun-uniform"
 
-    def build(self, env: Env, batch_size: int) -> TD3:
+    def build(self, env: Env, space: AbstractSpace, batch_size: int) -> TD3:
         """The emitter for ``batch_size`` offspring (the greedy actor among them) on ``env``."""
         return self.emitter(batch_size, env.observation_size, env.action_size)
 
@@ -414,8 +369,8 @@ class TD3Config(EmitterConfig):
             batch_size=batch_size,
             observation_size=observation_size,
             action_size=action_size,
-            critic_optimiser=adam(self.critic_learning_rate),
-            greedy_optimiser=adam(self.greedy_learning_rate),
-            policy_optimiser=adam(self.policy_learning_rate),
+            critic_optimizer=adam(self.critic_learning_rate),
+            greedy_optimizer=adam(self.greedy_learning_rate),
+            policy_optimizer=adam(self.policy_learning_rate),
             **self.model_dump(exclude={"name", *LEARNING_RATES}),
         )

@@ -13,6 +13,7 @@ from ..core.protocols import Archive, Descriptor, Scorer, Task
 from ..core.types import Genotypes, Key, policy_keys, population_size
 from .devices import population_mesh, replicate
 from .map_elites import MAPElites, QDState
+from .placement import Placement
 
 if TYPE_CHECKING:
     from ..experiment import Experiment
@@ -68,9 +69,11 @@ def build_parts(experiment: Experiment, env: Task | None = None) -> Parts:
     algorithm = MAPElites(
         scorer=scorer,
         descriptor=descriptor,
-        emitter=_build("emitter", lambda: experiment.emitter.build(env, experiment.batch_size)),
-        fitness_offset=env.fitness_offset,
-        mesh=mesh,
+        emitter=_build(
+            "emitter", lambda: experiment.emitter.build(env, descriptor.space, experiment.batch_size)
+        ),
+        fitness_offset=env.facts.fitness_offset,
+        placement=Placement(mesh),
     )
     algorithm, archive, population = replicate((algorithm, archive, population), mesh)
     return Parts(env=env, algorithm=algorithm, archive=archive, population=population, key=keys["run"])

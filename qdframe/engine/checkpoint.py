@@ -1,7 +1,7 @@
 """Checkpoints: a run's complete state, written atomically, the last few kept.
 
 A checkpoint holds the whole `QDState` (archive, emitter state with its replay
-buffer and optimiser moments, descriptor state, random key, generation) and
+buffer and optimizer moments, descriptor state, random key, generation) and
 every metric so far, in ``<output_dir>/checkpoints/generation-<N>.npz``. It is
 written to a temporary file, flushed to disk and renamed, so a run killed while
 writing leaves the previous checkpoints intact. Loading goes from the newest

@@ -19,7 +19,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .distributed import DistributedError
-from .map_elites import POPULATION
+from .placement import POPULATION
 
 SEED = "seed"
 """The mesh axis seeds run side by side are split along (`seed_mesh`)."""

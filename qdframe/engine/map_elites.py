@@ -11,12 +11,9 @@ evaluates offspring elsewhere (their own simulator, NumPy) calls ``ask`` and
 
 from __future__ import annotations
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float, Int, PyTree
 
 from ..core.protocols import Archive, Descriptor, Emitter, Scorer
@@ -32,10 +29,7 @@ from ..core.types import (
     policy_keys,
     population_size,
 )
-from ..nn.replay import ReplayBuffer
-
-POPULATION = "population"
-"""The mesh axis a batch of offspring is split along (`MAPElites.mesh`)."""
+from .placement import Placement
 
 
 class QDState(eqx.Module):
@@ -51,24 +45,17 @@ class QDState(eqx.Module):
 class MAPElites(eqx.Module):
     """MAP-Elites over any scorer, descriptor, archive and emitter.
 
-    ``fitness_offset`` is the task's offset for the QD score. With a ``mesh``,
-    each of its devices scores and describes its share of every batch (along
-    `POPULATION`, no communication) and insertion then sees the whole batch; the
-    result does not depend on the device count, since every policy's
-    randomness comes from its own key. A replay buffer in the emitter's state
-    is split by rows over the mesh, each device storing its part.
+    ``fitness_offset`` is the task's offset for the QD score. ``placement`` says
+    where evaluation runs: with a mesh, each of its devices scores and describes
+    its share of every batch and insertion then sees the whole batch; state that
+    splits by row (a replay buffer) is laid out over the devices after each update.
     """
 
     scorer: Scorer
     descriptor: Descriptor
     emitter: Emitter
     fitness_offset: float = eqx.field(static=True)
-    mesh: Mesh | None = eqx.field(static=True, default=None)
-
-    @property
-    def devices(self) -> int:
-        """Devices each generation's batch is split over (the size of ``mesh``, or 1)."""
-        return 1 if self.mesh is None else self.mesh.size
+    placement: Placement = eqx.field(default_factory=Placement)
 
     def init(self, archive: Archive, genotypes: Genotypes, *, key: Key) -> QDState:
         """Score an initial population, train the descriptor on it, describe and insert it.
@@ -80,10 +67,10 @@ class MAPElites(eqx.Module):
         # Six keys, as when a ``tell`` followed ``init``: the fifth is unused, so
         # that the loop's key, and runs whose emitter learns nothing, stay as they were.
         descriptor_key, _, score_key, describe_key, _, _ = jax.random.split(key, 6)
-        fitness, rollout, features = self.score(genotypes, key=score_key)
+        fitness, trace, features = self.score(genotypes, key=score_key)
         descriptor_state = self.descriptor.init(features, key=descriptor_key)
-        descriptors = self.describe(descriptor_state, rollout, key=describe_key)
-        return self._start(archive, genotypes, fitness, descriptors, rollout, features, descriptor_state, key)
+        descriptors = self.describe(descriptor_state, trace, key=describe_key)
+        return self._start(archive, genotypes, fitness, descriptors, trace, features, descriptor_state, key)
 
     def start(
         self,
@@ -93,19 +80,19 @@ class MAPElites(eqx.Module):
         descriptors: Descriptors,
         *,
         key: Key,
-        rollout: Trace | None = None,
+        trace: Trace | None = None,
     ) -> QDState:
         """`init` for an initial population evaluated elsewhere: its fitness and descriptors are given.
 
-        ``rollout`` is what the evaluation saw, for emitters that learn from it
-        (TD3's); without one the emitter is told the descriptors as `Measurements`.
-        The descriptor must be fixed: a learned one describes from features that
-        only this loop's scorer produces.
+        ``trace`` is what the evaluation saw (a `Rollout`), for emitters that learn
+        from it (TD3's); without one the emitter is told the descriptors as
+        `Measurements`. The descriptor must be fixed: a learned one describes from
+        features that only this loop's scorer produces.
         """
         self._refuse_learned_descriptor("start")
-        rollout = Measurements(descriptors) if rollout is None else rollout
+        trace = Measurements(descriptors) if trace is None else trace
         state = self.descriptor.init({}, key=jax.random.split(key, 6)[0])
-        return self._start(archive, genotypes, fitness, descriptors, rollout, {}, state, key)
+        return self._start(archive, genotypes, fitness, descriptors, trace, {}, state, key)
 
     def _start(
         self,
@@ -113,17 +100,17 @@ class MAPElites(eqx.Module):
         genotypes: Genotypes,
         fitness: Fitness,
         descriptors: Descriptors,
-        rollout: Trace,
+        trace: Trace,
         features: PyTree,
         descriptor_state: PyTree,
         key: Key,
     ) -> QDState:
         """The first state: the population inserted, the emitter initialised on it (keys as `init` splits)."""
         _, emitter_key, _, _, _, key = jax.random.split(key, 6)
-        archive, evaluation = self.insert(archive, genotypes, fitness, rollout, features, descriptors)
+        archive, evaluation = self.insert(archive, genotypes, fitness, descriptors, trace, features)
         return QDState(
             archive=archive,
-            emitter_state=self._split_replay_rows(self.emitter.init(archive, evaluation, key=emitter_key)),
+            emitter_state=self.placement.spread(self.emitter.init(archive, evaluation, key=emitter_key)),
             descriptor_state=descriptor_state,
             key=key,
             generation=jnp.zeros((), jnp.int32),
@@ -138,8 +125,8 @@ class MAPElites(eqx.Module):
         descriptor was NaN or infinite, which the archive never admits.
         """
         offspring = self.ask(state)
-        fitness, rollout, features, descriptors = self.evaluate(state, offspring)
-        return self._tell(state, offspring, fitness, descriptors, rollout, features)
+        fitness, descriptors, trace, features = self.evaluate(state, offspring)
+        return self._tell(state, offspring, fitness, descriptors, trace, features)
 
     def ask(self, state: QDState) -> Genotypes:
         """The next generation's offspring: what to evaluate before `tell`.
@@ -148,15 +135,15 @@ class MAPElites(eqx.Module):
         """
         return self.emitter.ask(state.emitter_state, state.archive, key=_generation_keys(state.key)["ask"])
 
-    def evaluate(self, state: QDState, offspring: Genotypes) -> tuple[Fitness, Trace, PyTree, Descriptors]:
-        """``offspring``'s fitness, trace, features and descriptors, from this loop's scorer and descriptor.
+    def evaluate(self, state: QDState, offspring: Genotypes) -> tuple[Fitness, Descriptors, Trace, PyTree]:
+        """``offspring``'s fitness, descriptors, trace and features, from this loop's scorer and descriptor.
 
         Its keys are the generation's, drawn from the state's key as `ask`'s are.
         """
         keys = _generation_keys(state.key)
-        fitness, rollout, features = self.score(offspring, key=keys["score"])
-        descriptors = self.describe(state.descriptor_state, rollout, key=keys["describe"])
-        return fitness, rollout, features, descriptors
+        fitness, trace, features = self.score(offspring, key=keys["score"])
+        descriptors = self.describe(state.descriptor_state, trace, key=keys["describe"])
+        return fitness, descriptors, trace, features
 
     def tell(
         self,
@@ -165,18 +152,18 @@ class MAPElites(eqx.Module):
         fitness: Fitness,
         descriptors: Descriptors,
         *,
-        rollout: Trace | None = None,
+        trace: Trace | None = None,
     ) -> tuple[QDState, dict[str, Float[Array, ""]]]:
         """The state after ``offspring`` (from `ask`) were evaluated elsewhere, and the generation's metrics.
 
         Their ``fitness`` and ``descriptors`` are inserted and the emitter learns
-        from them, as in `step`. ``rollout`` is what the evaluation saw, for
+        from them, as in `step`. ``trace`` is what the evaluation saw, for
         emitters that learn from it; without one the emitter is told the
         descriptors as `Measurements`. The descriptor must be fixed (see `start`).
         """
         self._refuse_learned_descriptor("tell")
-        rollout = Measurements(descriptors) if rollout is None else rollout
-        return self._tell(state, offspring, fitness, descriptors, rollout, {})
+        trace = Measurements(descriptors) if trace is None else trace
+        return self._tell(state, offspring, fitness, descriptors, trace, {})
 
     def _refuse_learned_descriptor(self, method: str) -> None:
         if self.descriptor.learned:
@@ -191,13 +178,13 @@ class MAPElites(eqx.Module):
         offspring: Genotypes,
         fitness: Fitness,
         descriptors: Descriptors,
-        rollout: Trace,
+        trace: Trace,
         features: PyTree,
     ) -> tuple[QDState, dict[str, Float[Array, ""]]]:
         """Insert the evaluated offspring, update a learned descriptor, tell the emitter; the metrics."""
         keys = _generation_keys(state.key)
         update_key, tell_key = keys["update"], keys["tell"]
-        archive, evaluation = self.insert(state.archive, offspring, fitness, rollout, features, descriptors)
+        archive, evaluation = self.insert(state.archive, offspring, fitness, descriptors, trace, features)
         descriptor_state = state.descriptor_state
         if self.descriptor.learned:
             descriptor_state, changed = self.descriptor.update(
@@ -207,7 +194,7 @@ class MAPElites(eqx.Module):
                 changed, lambda a, s: self.redescribe(a, s), lambda a, _: a, archive, descriptor_state
             )
         emitter_state = self.emitter.tell(state.emitter_state, archive, evaluation, key=tell_key)
-        emitter_state = self._split_replay_rows(emitter_state)
+        emitter_state = self.placement.spread(emitter_state)
         state = QDState(
             archive=archive,
             emitter_state=emitter_state,
@@ -220,75 +207,35 @@ class MAPElites(eqx.Module):
         return state, archive.metrics(self.fitness_offset) | {"rejected": rejected}
 
     def score(self, genotypes: Genotypes, *, key: Key) -> tuple[Fitness, Trace, PyTree]:
-        """Fitness, rollout and the descriptor's ``features`` of ``genotypes``, one key per policy."""
+        """Fitness, trace and the descriptor's ``features`` of ``genotypes``, one key per policy."""
 
         def share(genotypes: Genotypes, keys: Keys) -> tuple[Fitness, Trace, PyTree]:
-            fitness, rollout = self.scorer(genotypes, keys=keys)
-            return fitness, rollout, self.descriptor.features(rollout)
+            fitness, trace = self.scorer(genotypes, keys=keys)
+            return fitness, trace, self.descriptor.features(trace)
 
-        return self._per_device(share)(genotypes, policy_keys(key, population_size(genotypes)))
+        return self.placement.per_policy(share)(genotypes, policy_keys(key, population_size(genotypes)))
 
-    def describe(self, descriptor_state: PyTree, rollout: Trace, *, key: Key) -> Descriptors:
-        """Descriptors of a scored batch's ``rollout``, one key per policy."""
+    def describe(self, descriptor_state: PyTree, trace: Trace, *, key: Key) -> Descriptors:
+        """Descriptors of a scored batch's ``trace``, one key per policy."""
 
-        def share(rollout: Trace, keys: Keys, state: PyTree) -> Descriptors:
-            return self.descriptor(state, rollout, keys=keys)
+        def share(trace: Trace, keys: Keys, state: PyTree) -> Descriptors:
+            return self.descriptor(state, trace, keys=keys)
 
-        keys = policy_keys(key, rollout.policies)
-        return self._per_device(share, replicated=1)(rollout, keys, descriptor_state)
-
-    def _per_device(self, share, replicated: int = 0):
-        """``share`` as it runs here: alone, or on each device of ``mesh`` for its part of the batch.
-
-        The arguments are split along their leading (policy) axis, but for the
-        last ``replicated`` ones, which every device sees whole. Inside
-        `run_mapped`'s grid (seeds side by side, each over its row of devices),
-        every device is already running its own program: it takes its part by
-        its index along `POPULATION` and gathers the row's parts back.
-        """
-        if self.mesh is None:
-            return share
-        split, whole = PartitionSpec(POPULATION), PartitionSpec()
-        if _inside_grid():
-            return functools.partial(_on_this_device, share, replicated)
-
-        def sharded(*arguments):
-            specs = tuple(split if i < len(arguments) - replicated else whole for i in range(len(arguments)))
-            # No collectives: a device's share never meets another's, so the replication checks are moot.
-            return jax.shard_map(share, mesh=self.mesh, in_specs=specs, out_specs=split, check_vma=False)(
-                *arguments
-            )
-
-        return sharded
-
-    def _split_replay_rows(self, tree: PyTree) -> PyTree:
-        """``tree`` with every replay buffer's rows split over ``mesh`` (where they split evenly)."""
-        if self.mesh is None:
-            return tree
-        if _inside_grid():
-            return tree  # each device of the row keeps its seed's whole buffer
-        rows = NamedSharding(self.mesh, PartitionSpec(POPULATION))
-
-        def split(node: PyTree) -> PyTree:
-            if not isinstance(node, ReplayBuffer) or node.capacity % self.devices:
-                return node
-            data = jax.tree.map(lambda leaf: jax.lax.with_sharding_constraint(leaf, rows), node.data)
-            return eqx.tree_at(lambda buffer: buffer.data, node, data)
-
-        return jax.tree.map(split, tree, is_leaf=lambda node: isinstance(node, ReplayBuffer))
+        keys = policy_keys(key, trace.policies)
+        return self.placement.per_policy(share, replicated=1)(trace, keys, descriptor_state)
 
     def insert(
         self,
         archive: Archive,
         genotypes: Genotypes,
         fitness: Fitness,
-        rollout: Trace,
-        features: PyTree,
         descriptors: Descriptors,
+        trace: Trace,
+        features: PyTree,
     ) -> tuple[Archive, Evaluation]:
         """Insert scored and described ``genotypes`` with their ``features``; how they fared."""
-        archive, status, improvement = archive.add(genotypes, descriptors, fitness, features)
-        return archive, Evaluation(genotypes, fitness, descriptors, rollout, status, improvement)
+        archive, status, improvement = archive.add(genotypes, fitness, descriptors, features)
+        return archive, Evaluation(genotypes, fitness, descriptors, trace, status, improvement)
 
     def redescribe(self, archive: Archive, descriptor_state: PyTree) -> Archive:
         """``archive`` with every elite re-described from its stored features by ``descriptor_state``."""
@@ -305,28 +252,6 @@ def _generation_keys(key: Key) -> dict[str, Key]:
     """The keys one generation draws from the state's ``key``: the same whoever asks (`ask`, `tell`)."""
     uses = ("next", "ask", "score", "describe", "update", "tell")
     return dict(zip(uses, jax.random.split(key, len(uses)), strict=True))
-
-
-def _inside_grid() -> bool:
-    """Whether this is traced inside `run_mapped`'s grid, where every device already runs its own part."""
-    return POPULATION in jax.sharding.get_abstract_mesh().manual_axes
-
-
-def _on_this_device(share, replicated: int, *arguments):
-    """``share`` on this device's part of the arguments (all but the last ``replicated``), gathered whole.
-
-    For a program already split along `POPULATION` by hand: the part is the
-    device's index along that axis; the gather puts the parts back in order.
-    """
-    index, parts = jax.lax.axis_index(POPULATION), jax.lax.axis_size(POPULATION)
-
-    def mine(leaf: jax.Array) -> jax.Array:
-        size = leaf.shape[0] // parts
-        return jax.lax.dynamic_slice_in_dim(leaf, index * size, size)
-
-    split = len(arguments) - replicated
-    outputs = share(*jax.tree.map(mine, arguments[:split]), *arguments[split:])
-    return jax.tree.map(lambda leaf: jax.lax.all_gather(leaf, POPULATION, tiled=True), outputs)
 
 
 run_compiled = eqx.filter_jit(MAPElites.run, donate="all-except-first")

@@ -22,6 +22,7 @@ from .plots import plot_archive, plot_arena, plot_progress
 
 if TYPE_CHECKING:
     from ..core.protocols import Archive, Env, Scorer, Task
+    from ..core.results import RunOptions
     from ..experiment import Experiment
     from ..scorers.rollout import RolloutScorer
     from .map_elites import MAPElites, QDState
@@ -47,14 +48,14 @@ class OutputDirectoryError(ValueError):
     """An output directory already holds another run, or a run that should be resumed."""
 
 
-def claim_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> None:
+def claim_output(experiment: Experiment, options: RunOptions) -> None:
     """Refuse an output directory holding another run (or a resumable one) unless told what to do.
 
     Every process of a run checks, so that all refuse alike, then waits for the
     others before the writer clears the directory (``overwrite``) or writes to
     it: no process checks a directory that the writer has already begun to fill.
     """
-    clear = _check_output(experiment, resume=resume, overwrite=overwrite)
+    clear = _check_output(experiment, resume=options.resume, overwrite=options.overwrite)
     barrier(f"claimed {experiment.output_dir}")
     if clear and is_writer():
         out = experiment.output_dir
@@ -96,7 +97,7 @@ def write_results(
     if not is_writer():
         return
     save_archive(out / "archive.npz", state.archive)
-    plot_progress(history, env.solved_threshold, out / "progress.png")
+    plot_progress(history, env.facts.solved_threshold, out / "progress.png")
     space = algorithm.descriptor.space
     if isinstance(space, Box) and space.size == 2:
         filled = np.asarray(state.archive.filled)
@@ -109,12 +110,12 @@ def write_results(
         )
     if has_arena(env):
         paths, best = elite_paths(algorithm.scorer, state.archive, batch_size)
-        plot_arena(env.layout, paths, best, out / "arena.png")
+        plot_arena(env.facts.layout, paths, best, out / "arena.png")
 
 
 def has_arena(env: Task) -> bool:
-    """Whether ``env`` is episodic, has a floor plan and records the ``position`` to draw paths on it with."""
-    return getattr(env, "layout", None) is not None and "position" in env.rollout_extras
+    """Whether ``env`` has a floor plan to draw its elites' paths on (a task with one records positions)."""
+    return env.facts.layout is not None
 
 
 def elite_paths(scorer: Scorer, archive: Archive, batch_size: int) -> tuple[list[np.ndarray], int]:

@@ -71,7 +71,7 @@ def reevaluate(
     fitness, descriptors = jax.lax.map(one_pass, jax.random.split(key, times))
     mean_descriptor = jnp.mean(descriptors, axis=0)
     mean_fitness = jnp.where(archive.filled, jnp.mean(fitness, axis=0), -jnp.inf)
-    corrected = emptied(archive).add(genotypes, mean_descriptor, mean_fitness, archive.extras)[0]
+    corrected = emptied(archive).add(genotypes, mean_fitness, mean_descriptor, archive.extras)[0]
     squared = jnp.sum((descriptors - mean_descriptor[None]) ** 2, axis=-1)
     spread = jnp.where(archive.filled, jnp.sqrt(jnp.mean(squared, axis=0)), jnp.nan)
     return Reevaluation(corrected, spread)

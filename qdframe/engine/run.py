@@ -24,7 +24,7 @@ from jax.sharding import PartitionSpec
 from jaxtyping import Array, Int, PyTree
 
 from ..core.cvt import CellIndex
-from ..core.results import RunResult
+from ..core.results import RunOptions, RunResult
 from .assembly import assemble
 from .checkpoint import resume_runs
 from .devices import SEED, device_count, devices_for, place_like, seed_mesh, shard_seeds
@@ -40,23 +40,17 @@ if TYPE_CHECKING:
     from ..experiment import Experiment
 
 
-def run_experiment(
-    experiment: Experiment, *, progress: bool = True, resume: bool = False, overwrite: bool = False
-) -> RunResult:
+def run_experiment(experiment: Experiment, options: RunOptions) -> RunResult:
     """Build ``experiment``, run its generations in compiled chunks, and write its results."""
-    return run_together([experiment], progress=progress, resume=resume, overwrite=overwrite)[0]
+    return run_together([experiment], options)[0]
 
 
 def run_seeds(
     experiment: Experiment,
     seeds: list[int],
-    *,
-    parallel: int | None = None,
-    progress: bool = True,
-    resume: bool = False,
-    overwrite: bool = False,
+    options: RunOptions,
 ) -> list[RunResult]:
-    """``experiment`` once per seed, ``parallel`` seeds at a time as one program (`run_mapped`).
+    """``experiment`` once per seed, ``options.parallel`` seeds at a time as one program (`run_mapped`).
 
     Each seed writes to ``output_dir/seed<k>``. ``parallel`` defaults to as many
     seeds as `seeds_that_fit` in memory, rounded down to a multiple of the
@@ -67,7 +61,7 @@ def run_seeds(
     """
     env = experiment.env.build()
     copies = [experiment.for_seed(seed) for seed in seeds]
-    devices = experiment.algorithm.devices
+    devices, parallel = experiment.algorithm.devices, options.parallel
     if jax.process_count() > 1 and devices != 1:
         parallel = 1
     if parallel is None:
@@ -77,7 +71,7 @@ def run_seeds(
     results: list[RunResult] = []
     for begin in range(0, len(copies), parallel):
         group = copies[begin : begin + parallel]
-        results += run_together(group, env=env, progress=progress, resume=resume, overwrite=overwrite)
+        results += run_together(group, options, env=env)
     return results
 
 
@@ -120,7 +114,7 @@ def run_mapped(algorithms: MAPElites, states: QDState, generations: int, devices
     def block(seeds: PyTree) -> tuple[PyTree, dict]:
         return jax.lax.map(one, seeds)
 
-    population = algorithms.devices
+    population = algorithms.placement.devices
     if devices * population > 1:
         seeds = PartitionSpec(SEED)
         # Every device its own program (both axes manual); seeds of different rows never meet,
@@ -184,11 +178,9 @@ class Chunks:
 
 def run_together(
     experiments: list[Experiment],
+    options: RunOptions,
     *,
     env: Task | None = None,
-    progress: bool = True,
-    resume: bool = False,
-    overwrite: bool = False,
 ) -> list[RunResult]:
     """Run experiments that differ only in seed and output directory side by side.
 
@@ -199,8 +191,8 @@ def run_together(
     `qdframe.engine.host_steps` do the rest: the memory check, the loggers
     (``metrics.csv`` appended and flushed), checkpoints every
     ``checkpoint_every`` generations, the progress bar and the finished runs'
-    files. ``resume`` continues from the newest checkpoint all runs have;
-    ``overwrite`` replaces an output directory holding another run.
+    files. ``options.resume`` continues from the newest checkpoint all runs have;
+    ``options.overwrite`` replaces an output directory holding another run.
     ``env`` is the experiments' built env, built here if not given.
     """
     start = time.perf_counter()
@@ -208,13 +200,13 @@ def run_together(
     # Loggers first: one whose package is missing fails before any output is claimed or compiled.
     logs = [RunLog(experiment) for experiment in experiments]
     for experiment in experiments:
-        claim_output(experiment, resume=resume, overwrite=overwrite)
+        claim_output(experiment, options)
     env = first.env.build() if env is None else env
     assemblies = [assemble(experiment, env) for experiment in experiments]
     states = [assembly.state for assembly in assemblies]
     history: list[dict[str, np.ndarray]] = [{} for _ in experiments]
     columns = metric_columns(states[0].archive)
-    if resume:
+    if options.resume:
         states, history = resume_runs(experiments, states, columns)
     done = int(states[0].generation)
     # seconds: each run's share of the wall time, added to what a resumed run had already taken
@@ -224,7 +216,7 @@ def run_together(
         state = place_like(states[0], assemblies[0].state)  # a checkpoint's arrays come back on the host
         chunks = Chunks(run_compiled)
     else:
-        population = assemblies[0].algorithm.devices
+        population = assemblies[0].algorithm.placement.devices
         algorithm = stack_trees([assembly.algorithm for assembly in assemblies])
         algorithm = shard_seeds(algorithm, len(assemblies), population)
         state = shard_seeds(stack_trees(states), len(assemblies), population)
@@ -236,8 +228,8 @@ def run_together(
         mine = jax.tree.leaves(state)[0].sharding.addressable_devices  # whose memory this process uses
         devices = sorted(mine, key=lambda device: device.id)
         memory = chunks.memory(algorithm, state, chunk)
-        steps.append(CheckMemory(memory, devices, f"a {chunk}-generation chunk", show=progress))
-    steps += [Log(logs), Checkpoint(), Progress(show=progress), WriteResults()]
+        steps.append(CheckMemory(memory, devices, f"a {chunk}-generation chunk", show=options.progress))
+    steps += [Log(logs), Checkpoint(), Progress(show=options.progress), WriteResults()]
     for step in steps:
         step.start(runs)
     while runs.done < first.generations:
@@ -265,7 +257,7 @@ def run_together(
         RunResult(
             state=runs.own(runs.state, i),
             metrics=runs.history[i],
-            solved_threshold=env.solved_threshold,
+            solved_threshold=env.facts.solved_threshold,
             output_dir=experiment.output_dir,
         )
         for i, experiment in enumerate(experiments)

@@ -17,7 +17,7 @@ from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
 from ..core.config import EnvConfig
-from ..core.types import Bounds, Layout, Rollout
+from ..core.types import Layout, Rollout, TaskFacts
 from ._ant_arena import AbstractAntArena, Wall, walled_ant
 from ._brax_task import Backend
 
@@ -57,28 +57,19 @@ class AntMaze(AbstractAntArena):
         return -jnp.linalg.norm(final - jnp.asarray(TARGET)[None, :], axis=1)
 
     @property
-    def solved_threshold(self) -> float:
-        """-4: ended within 4 units of the target."""
-        return -4.0
-
-    @property
-    def fitness_offset(self) -> float:
-        """The paper's QD-score offset, -55.05."""
-        return -55.05
-
-    @property
-    def position_bounds(self) -> Bounds:
-        """The maze, [-5, 40]^2."""
-        return (-5.0, -5.0), (40.0, 40.0)
-
-    @property
-    def layout(self) -> Layout:
-        """Walls and target seen from above."""
-        return Layout(
-            bounds=(-5.5, 40.5, -5.5, 40.5),
-            walls=tuple(wall.rectangle() for wall in self.walls),
-            goal=TARGET,
-            goal_size=1.0,
+    def facts(self) -> TaskFacts:
+        """Solved from -4 (ended within 4 units of the target), the paper's QD-score offset -55.05,
+        positions in the maze [-5, 40]^2, walls and target seen from above."""
+        return TaskFacts(
+            solved_threshold=-4.0,
+            fitness_offset=-55.05,
+            position_bounds=((-5.0, -5.0), (40.0, 40.0)),
+            layout=Layout(
+                bounds=(-5.5, 40.5, -5.5, 40.5),
+                walls=tuple(wall.rectangle() for wall in self.walls),
+                goal=TARGET,
+                goal_size=1.0,
+            ),
         )
 
 

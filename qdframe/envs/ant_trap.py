@@ -14,7 +14,7 @@ from brax.envs.base import PipelineEnv
 from pydantic import PositiveInt
 
 from ..core.config import EnvConfig
-from ..core.types import Bounds, Layout
+from ..core.types import Layout, TaskFacts
 from ._ant_arena import AbstractAntArena, Wall, walled_ant
 from ._brax_task import Backend
 
@@ -37,24 +37,18 @@ class AntTrap(AbstractAntArena):
     position_scale: ClassVar[tuple[float, float]] = (15.0, 8.0)
 
     @property
-    def solved_threshold(self) -> float:
-        """1240: about what walking straight into the trap's far wall can score."""
-        return 1240.0
-
-    @property
-    def fitness_offset(self) -> float:
-        """The paper's QD-score offset, -3103.80."""
-        return -3103.80
-
-    @property
-    def position_bounds(self) -> Bounds:
-        """x in [0, 30], y in [-8, 8]."""
-        return (0.0, -8.0), (30.0, 8.0)
-
-    @property
-    def layout(self) -> Layout:
-        """The trap's walls seen from above."""
-        return Layout(bounds=(0.0, 30.0, -8.0, 8.0), walls=tuple(wall.rectangle() for wall in self.walls))
+    def facts(self) -> TaskFacts:
+        """Solved from 1240 (about what walking straight into the trap's far wall scores), the
+        paper's QD-score offset -3103.80, positions x in [0, 30] and y in [-8, 8], the walls seen
+        from above."""
+        return TaskFacts(
+            solved_threshold=1240.0,
+            fitness_offset=-3103.80,
+            position_bounds=((0.0, -8.0), (30.0, 8.0)),
+            layout=Layout(
+                bounds=(0.0, 30.0, -8.0, 8.0), walls=tuple(wall.rectangle() for wall in self.walls)
+            ),
+        )
 
 
 class AntTrapConfig(EnvConfig):

@@ -11,7 +11,7 @@ from jaxtyping import Array, Float
 from pydantic import Field
 
 from ..core.config import EnvConfig, TaskKind
-from ..core.types import Bounds, Fitness
+from ..core.types import Bounds, Fitness, TaskFacts
 
 
 class PlanarArm(eqx.Module):
@@ -42,14 +42,10 @@ class PlanarArm(eqx.Module):
         return (-1.0, -1.0), (1.0, 1.0)
 
     @property
-    def solved_threshold(self) -> float:
-        """Angles within a variance of 0.001 of each other."""
-        return -1e-3
-
-    @property
-    def fitness_offset(self) -> float:
-        """``-pi^2``, the lowest fitness: angles in ``[-pi, pi]`` vary by at most ``pi^2``."""
-        return -(math.pi**2)
+    def facts(self) -> TaskFacts:
+        """Solved from -0.001 (angles within a variance of 0.001 of each other); QD-score offset
+        ``-pi^2``, the lowest fitness: angles in ``[-pi, pi]`` vary by at most ``pi^2``."""
+        return TaskFacts(solved_threshold=-1e-3, fitness_offset=-(math.pi**2))
 
     def evaluate(self, solutions: Float[Array, "batch solution"]) -> tuple[Fitness, Float[Array, "batch 2"]]:
         """Minus the angles' variance, and the hand's position."""

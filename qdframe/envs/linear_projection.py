@@ -12,7 +12,7 @@ from jaxtyping import Array, Float
 from pydantic import Field
 
 from ..core.config import EnvConfig, TaskKind
-from ..core.types import Bounds, Fitness
+from ..core.types import Bounds, Fitness, TaskFacts
 
 LINEAR_BOUND = 5.12
 """The half-width of the box the sphere and Rastrigin functions are defined on."""
@@ -50,14 +50,10 @@ class LinearProjection(eqx.Module):
         return (-half, -half), (half, half)
 
     @property
-    def solved_threshold(self) -> float:
-        """Within 0.1% of the optimum's normalised score."""
-        return 99.9
-
-    @property
-    def fitness_offset(self) -> float:
-        """0, the worst corner's score: the QD score sums normalised scores (pyribs' convention)."""
-        return 0.0
+    def facts(self) -> TaskFacts:
+        """Solved within 0.1% of the optimum's normalised score (99.9); QD-score offset 0, the worst
+        corner's score: the QD score sums normalised scores (pyribs' convention)."""
+        return TaskFacts(solved_threshold=99.9, fitness_offset=0.0)
 
     def evaluate(self, solutions: Float[Array, "batch solution"]) -> tuple[Fitness, Float[Array, "batch 2"]]:
         """Normalised fitness and the two projected measures of each solution."""

@@ -18,7 +18,7 @@ from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
 from ..core.config import EnvConfig
-from ..core.types import Bounds, Key, Layout, Rollout
+from ..core.types import Bounds, Key, Layout, Rollout, TaskFacts
 
 
 class Wall(NamedTuple):
@@ -35,6 +35,7 @@ WALLS = (Wall(-0.5, 1.0, -0.5, -0.49), Wall(-1.0, 0.5, 0.2, 0.21))
 GOAL = (-0.5, 0.8)
 GOAL_SIZE = 0.1
 ACTION_DIVISOR = 10.0
+ARENA: Bounds = ((-1.0, -1.0), (1.0, 1.0))
 
 
 class PointMaze(eqx.Module, BraxEnv):
@@ -94,24 +95,20 @@ class PointMaze(eqx.Module, BraxEnv):
         return "jax"
 
     @property
-    def solved_threshold(self) -> float:
-        """-30: the best fitness of a policy that passed both walls."""
-        return -30.0
-
-    @property
-    def fitness_offset(self) -> float:
-        """The paper's QD-score offset, -444.81."""
-        return -444.81
-
-    @property
-    def position_bounds(self) -> Bounds:
-        """The arena, [-1, 1]^2."""
-        return (-1.0, -1.0), (1.0, 1.0)
+    def facts(self) -> TaskFacts:
+        """Solved from -30 (the best fitness of a policy that passed both walls), the paper's
+        QD-score offset -444.81, positions in the arena [-1, 1]^2, walls and goal for plots."""
+        return TaskFacts(
+            solved_threshold=-30.0,
+            fitness_offset=-444.81,
+            position_bounds=ARENA,
+            layout=Layout(bounds=(-1.0, 1.0, -1.0, 1.0), walls=WALLS, goal=GOAL, goal_size=GOAL_SIZE),
+        )
 
     @property
     def observation_bounds(self) -> Bounds:
         """The arena, [-1, 1]^2: the observation is the position, clipped to it."""
-        return self.position_bounds
+        return ARENA
 
     @property
     def action_bounds(self) -> Bounds:
@@ -125,11 +122,6 @@ class PointMaze(eqx.Module, BraxEnv):
     def rollout_extras(self) -> tuple[str, ...]:
         """The position after each step."""
         return ("position",)
-
-    @property
-    def layout(self) -> Layout:
-        """Walls and goal, for plots."""
-        return Layout(bounds=(-1.0, 1.0, -1.0, 1.0), walls=WALLS, goal=GOAL, goal_size=GOAL_SIZE)
 
     def fitness(self, rollout: Rollout) -> Float[Array, " batch"]:
         """Sum of the rewards of the valid steps."""

@@ -16,7 +16,7 @@ from brax.envs.walker2d import Walker2d
 from pydantic import PositiveInt
 
 from ..core.config import EnvConfig
-from ..core.types import Bounds
+from ..core.types import Bounds, TaskFacts
 from ._brax_task import AbstractBraxTask, Backend
 
 FEET = ("foot", "foot_left")
@@ -34,19 +34,12 @@ class Walker2D(AbstractBraxTask):
     episode_length: int = eqx.field(static=True)
 
     @property
-    def solved_threshold(self) -> float:
-        """1300, the paper's bar."""
-        return 1300.0
-
-    @property
-    def fitness_offset(self) -> float:
-        """The paper's QD-score offset, -48.15."""
-        return -48.15
-
-    @property
-    def position_bounds(self) -> Bounds:
-        """x in [-5, 35] (an episode lasts 8 s), y in [-1, 1]."""
-        return (-5.0, -1.0), (35.0, 1.0)
+    def facts(self) -> TaskFacts:
+        """Solved from 1300 (the paper's bar), the paper's QD-score offset -48.15, positions x in
+        [-5, 35] (an episode lasts 8 s) and y in [-1, 1]; no floor plan (it walks along a line)."""
+        return TaskFacts(
+            solved_threshold=1300.0, fitness_offset=-48.15, position_bounds=((-5.0, -1.0), (35.0, 1.0))
+        )
 
     @property
     def observation_bounds(self) -> Bounds:
@@ -62,11 +55,6 @@ class Walker2D(AbstractBraxTask):
         (``benchmarks/occupancy_bins.py`` measures it).
         """
         return (-math.inf,) * self.observation_size, (math.inf,) * self.observation_size
-
-    @property
-    def layout(self) -> None:
-        """No floor plan: the walker walks along a line."""
-        return None
 
 
 class Walker2DConfig(EnvConfig):

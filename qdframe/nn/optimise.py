@@ -27,8 +27,8 @@ def adam(learning_rate: float) -> optax.GradientTransformation:
 
 
 def descend(
-    optimiser: optax.GradientTransformation, gradients: PyTree, state: optax.OptState, params: PyTree
+    optimizer: optax.GradientTransformation, gradients: PyTree, state: optax.OptState, params: PyTree
 ) -> tuple[PyTree, optax.OptState]:
-    """One step of ``optimiser`` down ``gradients``: the new parameters and optimiser state."""
-    updates, state = optimiser.update(gradients, state, params)
+    """One step of ``optimizer`` down ``gradients``: the new parameters and optimizer state."""
+    updates, state = optimizer.update(gradients, state, params)
     return optax.apply_updates(params, updates), state

@@ -10,6 +10,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jax.sharding import NamedSharding
 from jaxtyping import Array, Bool, Float, Int
 
 from ..core.types import Key, Rollout
@@ -107,3 +108,14 @@ class ReplayBuffer(eqx.Module):
         """``n`` transitions drawn uniformly (with replacement) among the filled ones."""
         index = jax.random.randint(key, (n,), 0, jnp.maximum(self.size, 1))
         return jax.tree.map(lambda leaf: leaf[index], self.data)
+
+    def split_rows(self, rows: NamedSharding) -> ReplayBuffer:
+        """The buffer with its transitions split by row over ``rows``' devices (`SplitsByRow`).
+
+        Each device then stores its share of the capacity; a capacity that does not
+        split evenly stays whole on every device.
+        """
+        if self.capacity % rows.mesh.size:
+            return self
+        data = jax.tree.map(lambda leaf: jax.lax.with_sharding_constraint(leaf, rows), self.data)
+        return eqx.tree_at(lambda buffer: buffer.data, self, data)

@@ -47,5 +47,5 @@ class MeanPositionConfig(DescriptorConfig):
     def build(self, env: Env, *, key: Key) -> MeanPosition:
         if "position" not in env.rollout_extras:
             raise ValueError(f"task {type(env).__name__} records no 'position' for mean-position")
-        low, high = env.position_bounds
+        low, high = env.facts.position_bounds
         return MeanPosition(space=Box(jnp.asarray(low), jnp.asarray(high)))

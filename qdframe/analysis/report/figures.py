@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...engine.plots import plot_best_over_seeds, plot_p_values, plot_scaled_best
+from ..plots import plot_best_over_seeds, plot_p_values, plot_scaled_best
 from .records import Study
 from .tables import mann_whitney
 

@@ -14,7 +14,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from ...core.config import EnvConfig
+from ...core.config import AlgorithmConfig, EnvConfig
 from ...core.registry import lookup
 from ...engine.reevaluation import REEVALUATION_FILE
 from ..run_record import RECORD_FILE
@@ -54,18 +54,25 @@ class Run:
     def budget(self) -> np.ndarray:
         """Each row's transitions so far, in units of ``batch_size x episode_length``.
 
-        A QD row of generation ``g`` has seen the initial population and ``g``
-        generations, ``g + 1`` units, times ``repeats`` rollouts per policy;
-        PPO's ``generation`` already counts them.
+        As its algorithm counts them (`qdframe.core.config.AlgorithmConfig.budget`).
         """
-        generation = self.metrics["generation"]
-        return generation if self.algorithm == "ppo" else (generation + 1) * self.repeats
+        return self.kind.budget(self.metrics["generation"], self.repeats)
+
+    @property
+    def kind(self) -> type[AlgorithmConfig]:
+        """The config class of the run's algorithm: what it produces and how it counts its budget."""
+        return cast(type[AlgorithmConfig], lookup("algorithms", self.algorithm))
+
+    @property
+    def keeps_archive(self) -> bool:
+        """Whether the run ended with an archive of elites (not one trained policy, as PPO's)."""
+        return self.kind.keeps_archive
 
     @property
     def paper_method(self) -> str | None:
-        """The paper's method this run is one of: PPO, or the paper's method of its descriptor."""
-        if self.algorithm == "ppo":
-            return PAPER_METHODS["ppo"]
+        """The paper's method this run is one of: its algorithm's (PPO), or its descriptor's."""
+        if not self.keeps_archive:
+            return PAPER_METHODS.get(self.algorithm)
         key = PAPER_DESCRIPTORS.get(self.descriptor or "")
         return None if key is None else PAPER_METHODS[key]
 
@@ -139,7 +146,7 @@ def read_run(directory: Path) -> Run:
         task=task,
         seed=seed,
         algorithm=algorithm,
-        descriptor=None if algorithm == "ppo" else config.get("descriptor", {}).get("name"),
+        descriptor=config.get("descriptor", {}).get("name"),
         env=env,
         metrics=read_metrics(directory / "metrics.csv"),
         repeats=int(config.get("scorer", {}).get("repeats", 1)),
@@ -238,7 +245,7 @@ def build_tasks(runs: Sequence[Run]) -> dict[str, Task]:
             env = cast(EnvConfig, lookup("envs", run.task).model_validate(run.env)).build()
         except ValueError as error:
             raise ReportError(f"{run.path}: cannot build its task {run.task!r}: {error}") from None
-        tasks[run.task] = Task(run.task, float(env.solved_threshold), float(env.fitness_offset))
+        tasks[run.task] = Task(run.task, float(env.facts.solved_threshold), float(env.facts.fitness_offset))
     paper_order = list(PAPER_TASKS)
     ordered = sorted(tasks, key=lambda name: (paper_order.index(name) if name in paper_order else 99, name))
     return {name: tasks[name] for name in ordered}

@@ -11,7 +11,7 @@ from typing import Any, cast
 import numpy as np
 from scipy.stats import mannwhitneyu
 
-from ...engine.plots import SIGNIFICANCE_LEVELS
+from ..plots import SIGNIFICANCE_LEVELS
 from .paper import KEY_FIGURES
 from .records import Run, Study, Task
 
