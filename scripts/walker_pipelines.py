@@ -45,7 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from qdframe import Experiment
-from qdframe.app.cli import COMPILE_CACHE, use_compile_cache
+from qdframe.app.commands.options import COMPILE_CACHE, use_compile_cache
 from qdframe.app.sources import load_raw
 from qdframe.core.types import Rollout, policy_keys, population_size
 from qdframe.descriptors.foot_contact import FootContactConfig

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from qdframe import Experiment
-from qdframe.app.cli import main, run_names
+from qdframe.app.cli import main
+from qdframe.app.commands.run import run_names
 from qdframe.app.sources import ConfigError, apply_override, load_raw, parse_seeds, preset_names
 from qdframe.core.registry import lookup
 from qdframe.engine.archive_io import ArchiveFileError, load_archive, save_archive
