@@ -157,6 +157,39 @@ def test_a_yaml_syntax_error_is_one_line_naming_the_file_and_line(command, tmp_p
     assert message.count("\n") == 1
 
 
+def user_error(command: str, tmp_path) -> list[str]:
+    """Arguments of ``command`` that it refuses (``list`` takes none it could refuse)."""
+    if command == "run":
+        return ["run", "pointmaze-occupancy", "--parallel-seeds", "0"]
+    if command == "study":
+        study = tmp_path / "study.yaml"
+        study.write_text(
+            f"name: tiny\noutput_dir: {tmp_path / 'out'}\nseeds: '0'\n"
+            "methods: [{name: custom, config: pointmaze-custom}]\n"
+        )
+        return ["study", str(study), "--method", "missing"]
+    (tmp_path / "empty").mkdir()
+    return [command, str(tmp_path / "empty")]
+
+
+@pytest.mark.parametrize("command", ["run", "study", "report", "reevaluate", "show"])
+def test_each_command_refuses_a_user_error_in_one_line_with_exit_status_2(command, tmp_path, capsys):
+    assert main(user_error(command, tmp_path)) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith("error: ") and captured.err.count("\n") == 1
+    assert captured.out == ""
+
+
+@pytest.mark.parametrize("command", ["run", "study"])
+def test_a_file_that_fails_validation_is_named_before_its_problems(command, tmp_path, capsys):
+    config = tmp_path / "invalid.yaml"
+    config.write_text("batch_size: -1\n" if command == "run" else "name: tiny\n")
+    assert main([command, str(config)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{config}: invalid experiment (")
+    assert ("batch_size" if command == "run" else "methods") in err
+
+
 def test_config_sources_raise_an_exception_a_caller_can_catch_not_systemexit(tmp_path):
     for call in (lambda: load_raw(str(tmp_path / "missing.yaml")), lambda: parse_seeds("3-x")):
         with pytest.raises(ConfigError):
