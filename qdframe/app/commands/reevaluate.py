@@ -28,7 +28,7 @@ def handle(arguments: argparse.Namespace) -> int:
     """Corrected metrics of every finished MAP-Elites run under the directories.
 
     See `qdframe.analysis.finished_run.reevaluate_run`; a run that already holds them for the
-    same ``--times`` and ``--seed`` is skipped. A run that cannot be read stops it, saying why.
+    same ``--times`` and ``--seed`` is skipped. Where a run cannot be read, its error says why.
     """
     runs = [run for run in discover([Path(d) for d in arguments.directories]) if run.algorithm != "ppo"]
     for run in runs:

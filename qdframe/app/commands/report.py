@@ -39,8 +39,8 @@ def add_arguments(command: argparse.ArgumentParser) -> None:
 def handle(arguments: argparse.Namespace) -> int:
     """Tables and figures over the finished runs under the directories.
 
-    See `qdframe.analysis.report`; nothing is rerun. A `ReportError` says why there
-    is no report: no run, a run that cannot be read, or two runs sharing method, task and seed.
+    See `qdframe.analysis.report`; nothing is rerun. Where there is no run, a run cannot
+    be read, or two runs share method, task and seed, a `ReportError` says so.
     """
     command = ["qdframe", "report", *arguments.directories, "--out", arguments.out]
     if arguments.paper:

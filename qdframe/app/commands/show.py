@@ -31,8 +31,8 @@ def add_arguments(command: argparse.ArgumentParser) -> None:
 def handle(arguments: argparse.Namespace) -> int:
     """Replay an elite of a finished run, print its fitness and draw its episode.
 
-    See `qdframe.analysis.finished_run`. A `FinishedRunError` says why not where the
-    directory holds no finished run or the archive no such elite.
+    See `qdframe.analysis.finished_run`. Where the directory holds no finished run, or
+    the archive no such elite, a `FinishedRunError` says so.
     """
     run = load_run(arguments.directory)
     elite = run.replay(arguments.elite)
