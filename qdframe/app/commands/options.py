@@ -1,4 +1,4 @@
-"""Arguments several commands take, declared once: the compile cache, the several-hosts group, ``--quiet``.
+"""Arguments several commands take, declared once: compile cache, several hosts, ``--quiet``, run folders.
 
 What the compile-cache and several-hosts options ask for is done by
 `qdframe.app.cli.main` (`use_compile_cache`, `join_processes`) for every command
