@@ -2,7 +2,7 @@
 
 A change that only moves code (a refactor, a new default's home) must leave every
 fingerprint as it was. Each preset runs with its own settings shrunk to seconds
-(``SHRINK``: two generations, a small batch and archive, short episodes); the hash
+(`qdframe.app.smoke.smoke_size`: two generations, a small batch and archive, short episodes); the hash
 covers every leaf of the final state and every metric column, bit for bit.
 
     python scripts/preset_fingerprints.py --out before.json
@@ -17,7 +17,6 @@ presets, ``ant-trap-smoke`` and ``walker2d-smoke``; Linux x86-64 CPU, the locked
 from __future__ import annotations
 
 import argparse
-import copy
 import hashlib
 import json
 import sys
@@ -26,48 +25,10 @@ from pathlib import Path
 
 import jax
 import numpy as np
-from pydantic import ValidationError
 
 from qdframe import Experiment
+from qdframe.app.smoke import smoke_size
 from qdframe.app.sources import load_raw, preset_names
-
-SHRINK = {
-    "generations": 2,
-    "log_every": 1,
-    "batch_size": 8,
-    "env.episode_length": 20,
-    "archive.centroids": 16,
-    "archive.samples": 1000,
-    "descriptor.bins": 32,
-    "algorithm.num_envs": 8,
-    "algorithm.minibatch_size": 8,
-    "algorithm.num_minibatches": 2,
-    "algorithm.unroll_length": 5,
-    "emitter.td3.replay_size": 1000,
-    "emitter.td3.critic_training_steps": 2,
-    "emitter.td3.pg_training_steps": 2,
-    "emitter.td3.batch_size": 8,
-}
-"""Dotted fields set where the preset has the section (a field it lacks is left out)."""
-
-
-def shrunk(raw: dict) -> dict:
-    """``raw`` with each `SHRINK` field set where its section is in the preset and the result validates."""
-    for dotted, value in SHRINK.items():
-        *sections, field = dotted.split(".")
-        trial = copy.deepcopy(raw)
-        target = trial
-        for section in sections:
-            target = target.get(section) if isinstance(target, dict) else None
-        if not isinstance(target, dict):
-            continue
-        target[field] = value
-        try:
-            Experiment.model_validate(trial)
-        except ValidationError:
-            continue
-        raw = trial
-    return raw
 
 
 def fingerprint(experiment: Experiment) -> str:
@@ -97,7 +58,7 @@ def main() -> int:
     prints = {}
     for name in names:
         begin = time.perf_counter()
-        experiment = Experiment.model_validate(shrunk(load_raw(name)))
+        experiment = Experiment.model_validate(smoke_size(load_raw(name)))
         prints[name] = fingerprint(experiment)
         print(f"{name:40s} {prints[name][:16]}  {time.perf_counter() - begin:6.1f} s", flush=True)
     if arguments.out:

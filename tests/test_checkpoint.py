@@ -21,18 +21,9 @@ from qdframe.engine.outputs import OutputDirectoryError
 from qdframe.nn.replay import ReplayBuffer
 
 from helpers import cvt_archive
+from tiny import TINY as BASE
 
-TINY = {
-    "env": {"name": "point-maze", "episode_length": 30},
-    "policy": {"name": "mlp", "hidden": [8]},
-    "descriptor": {"name": "last-position"},
-    "archive": {"name": "cvt", "centroids": 32, "samples": 1000},
-    "batch_size": 8,
-    "generations": 8,
-    "log_every": 2,
-    "checkpoint_every": 2,
-    "checkpoint_keep": 3,
-}
+TINY = BASE | {"generations": 8, "checkpoint_every": 2, "checkpoint_keep": 3}
 
 TINY_AURORA = TINY | {
     "descriptor": {"name": "autoencoder", "epochs": 3, "late_epochs": 1, "late_after": 100, "batch_size": 8},

@@ -25,16 +25,9 @@ from qdframe.loggers import MissingPackageError, TensorBoardLoggerConfig, WandbL
 from qdframe.loggers._base import scalar_rows
 from qdframe.loggers.wandb import run_id
 
-TINY = {
-    "env": {"name": "point-maze", "episode_length": 30},
-    "policy": {"name": "mlp", "hidden": [8]},
-    "descriptor": {"name": "last-position"},
-    "archive": {"name": "cvt", "centroids": 16, "samples": 500},
-    "batch_size": 8,
-    "generations": 4,
-    "log_every": 2,
-    "checkpoint_every": 2,
-}
+from tiny import TINY as BASE
+
+TINY = BASE | {"checkpoint_every": 2}
 CSV, TENSORBOARD, WANDB = {"name": "csv"}, {"name": "tensorboard"}, {"name": "wandb"}
 
 

@@ -13,15 +13,7 @@ from qdframe.analysis.summary import write_summary
 from qdframe.app.cli import main
 from qdframe.app.sources import ConfigError, parse_seeds
 
-SMALL = {
-    "env": {"name": "point-maze", "episode_length": 30},
-    "policy": {"name": "mlp", "hidden": [8]},
-    "descriptor": {"name": "last-position"},
-    "archive": {"name": "cvt", "centroids": 32, "samples": 1000},
-    "batch_size": 8,
-    "generations": 4,
-    "log_every": 2,
-}
+from tiny import TINY
 
 
 def test_seed_lists_and_ranges():
@@ -34,13 +26,13 @@ def test_seed_lists_and_ranges():
 
 @pytest.mark.slow
 def test_seeds_run_together_match_seeds_run_alone(tmp_path):
-    experiment = Experiment.model_validate(SMALL | {"output_dir": str(tmp_path)})
+    experiment = Experiment.model_validate(TINY | {"output_dir": str(tmp_path)})
     begin = time.perf_counter()
     together = experiment.run_seeds([3, 5], parallel=2, progress=False)
     wall = time.perf_counter() - begin
     # each seed's seconds are its share of the wall time, so that seconds / generation is its cost
     assert all(0 < run.metrics["seconds"][-1] <= wall / 2 for run in together)
-    alone = [Experiment.model_validate(SMALL | {"seed": seed}).run(progress=False) for seed in (3, 5)]
+    alone = [Experiment.model_validate(TINY | {"seed": seed}).run(progress=False) for seed in (3, 5)]
     for joint, single in zip(together, alone, strict=True):
         np.testing.assert_allclose(joint.metrics["max_fitness"], single.metrics["max_fitness"], rtol=1e-5)
         np.testing.assert_allclose(joint.state.archive.fitness, single.state.archive.fitness, rtol=1e-5)
@@ -128,7 +120,7 @@ def test_seed_batches_share_one_built_env(monkeypatch):
     builds = []
     build = PointMazeConfig.build
     monkeypatch.setattr(PointMazeConfig, "build", lambda self: builds.append(self) or build(self))
-    tiny = SMALL | {"generations": 2, "env": {"name": "point-maze", "episode_length": 10}}
+    tiny = TINY | {"generations": 2, "env": {"name": "point-maze", "episode_length": 10}}
     results = Experiment.model_validate(tiny).run_seeds([0, 1, 2], progress=False)
     assert len(results) == 3
     assert len(builds) == 1

@@ -1,0 +1,27 @@
+"""The one tiny experiment the tests run: Point-Maze, seconds to compile and run on a CPU.
+
+Tests that need other sizes say so by changing fields of `TINY` (``TINY | {...}``),
+so every difference from it is visible where it is made. `TINY_BLACK_BOX` is the
+same for a black-box task.
+"""
+
+TINY = {
+    "env": {"name": "point-maze", "episode_length": 30},
+    "policy": {"name": "mlp", "hidden": [8]},
+    "descriptor": {"name": "last-position"},
+    "archive": {"name": "cvt", "centroids": 32, "samples": 1000},
+    "batch_size": 8,
+    "generations": 4,
+    "log_every": 2,
+}
+
+TINY_BLACK_BOX = {
+    "env": {"name": "sphere", "dimension": 4},
+    "policy": {"name": "vector"},
+    "scorer": {"name": "function"},
+    "descriptor": {"name": "measures"},
+    "archive": {"name": "grid", "cells": [8, 8]},
+    "batch_size": 8,
+    "generations": 4,
+    "log_every": 2,
+}
