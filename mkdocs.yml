@@ -24,53 +24,56 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
-  - Inspecting a run: inspecting.md
-  - Concepts: concepts.md
-  - Tasks: tasks.md
-  - Configuration: configuration.md
-  - "CMA-ME and CMA-MAE": cma.md
-  - DCRL-MAP-Elites: dcrl.md
-  - "Evaluating offspring yourself: ask and tell": ask-tell.md
-  - Studies: studies.md
-  - Reproducing the paper:
-      - reproducing.md
-      - "Results: Point-Maze on a CPU": results/pointmaze-cpu/report.md
-      - "Results: Point-Maze as the authors ran it": results/pointmaze-authors/report.md
-  - Beyond the paper:
-      - results/beyond-the-paper.md
-      - "Results: occupancy over K rollouts in a noisy Point-Maze": results/noisy-pointmaze/report.md
-      - "Results: earth mover's niching": results/emd-pointmaze/report.md
-      - "Results: a prior for the bins": results/bin-prior/report.md
-      - "Results: DCRL-ME against PGA-ME": results/dcrl-pointmaze.md
+  - How-to:
+      - Inspect a run: inspecting.md
+      - Run a study: studies.md
+      - Make a report: reports.md
+      - "Evaluate offspring yourself: ask and tell": ask-tell.md
+      - Write a component: write-a-component.md
+      - Scale over devices and hosts: scaling.md
+  - Concepts:
+      - concepts.md
+      - Tasks: tasks.md
+      - "CMA-ME and CMA-MAE": cma.md
+      - DCRL-MAP-Elites: dcrl.md
+      - Differences from QDax and pyribs: differences.md
+  - Reference:
+      - Configuration: configuration.md
+      - API:
+          - api/index.md
+          - Protocols & types: api/protocols.md
+          - Descriptor spaces: api/spaces.md
+          - Envs: api/envs.md
+          - Policies: api/policies.md
+          - Scorers: api/scorers.md
+          - Descriptors: api/descriptors.md
+          - Archives: api/archives.md
+          - Emitters: api/emitters.md
+          - Loggers: api/loggers.md
+          - MAP-Elites loop: api/map-elites.md
+          - Experiment, registry & config bases: api/experiment.md
+          - CVT utilities: api/cvt.md
+          - Earth mover's distances: api/transport.md
+          - Replay buffer: api/replay.md
+          - Archive files: api/archive-io.md
+          - Finished runs: api/finished-run.md
+          - Plots: api/plots.md
+          - CLI & run: api/cli.md
+          - Multi-seed summaries: api/summary.md
+          - Reports: api/report.md
+  - Results:
+      - "Reproducing the paper": reproducing.md
+      - "Point-Maze on a CPU": results/pointmaze-cpu/report.md
+      - "Point-Maze as the authors ran it": results/pointmaze-authors/report.md
+      - "Beyond the paper": results/beyond-the-paper.md
+      - "Occupancy over K rollouts in a noisy Point-Maze": results/noisy-pointmaze/report.md
+      - "Earth mover's niching": results/emd-pointmaze/report.md
+      - "A prior for the bins": results/bin-prior/report.md
+      - "DCRL-ME against PGA-ME": results/dcrl-pointmaze.md
       - "Report: DCRL-ME against PGA-ME": results/dcrl-pointmaze/report.md
-  - Reports: reports.md
-  - Scaling: scaling.md
-  - Benchmarks:
-      - benchmarks.md
-      - "Results: speed beside QDax 0.5.0": results/speed.md
-      - "Results: CMA-ME and CMA-MAE beside pyribs and QDax": results/cma-sphere.md
-  - API reference:
-      - api/index.md
-      - Protocols & types: api/protocols.md
-      - Descriptor spaces: api/spaces.md
-      - Envs: api/envs.md
-      - Policies: api/policies.md
-      - Scorers: api/scorers.md
-      - Descriptors: api/descriptors.md
-      - Archives: api/archives.md
-      - Emitters: api/emitters.md
-      - Loggers: api/loggers.md
-      - MAP-Elites loop: api/map-elites.md
-      - Experiment, registry & config bases: api/experiment.md
-      - CVT utilities: api/cvt.md
-      - Earth mover's distances: api/transport.md
-      - Replay buffer: api/replay.md
-      - Archive files: api/archive-io.md
-      - Finished runs: api/finished-run.md
-      - Plots: api/plots.md
-      - CLI & run: api/cli.md
-      - Multi-seed summaries: api/summary.md
-      - Reports: api/report.md
+      - "Beside pyribs and QDax: CMA-ME and CMA-MAE": results/cma-sphere.md
+      - "Speed beside QDax 0.5.0": results/speed.md
+  - Benchmarks: benchmarks.md
 
 markdown_extensions:
   - admonition

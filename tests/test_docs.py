@@ -11,11 +11,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from qdframe import Experiment
+from qdframe import Env, Experiment
 from qdframe.engine.assembly import features_example
 from qdframe.engine.map_elites import MAPElites, run_compiled
 
-from helpers import unstructured_archive
+from helpers import cvt_archive, unstructured_archive
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
@@ -50,8 +50,8 @@ def test_the_stateful_plugin_descriptor_of_the_docs_recentres_and_the_loop_redes
     algorithm = MAPElites(
         scorer=scorer,
         descriptor=descriptor,
-        emitter=experiment.emitter.build(env, 16),
-        fitness_offset=env.fitness_offset,
+        emitter=experiment.emitter.build(env, descriptor.space, 16),
+        fitness_offset=env.facts.fitness_offset,
     )
     state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=jax.random.key(4))
     step = eqx.filter_jit(MAPElites.step)
@@ -100,3 +100,29 @@ def test_the_ask_tell_loop_of_the_docs_fills_the_archive_the_compiled_loop_fills
         np.testing.assert_allclose([row[name] for row in history], metrics[name], rtol=1e-5)
     assert int(state.generation) == int(compiled.generation) == generations
     assert float(metrics["coverage"][-1]) > float(metrics["coverage"][0])  # the run did fill niches
+
+
+def test_the_task_and_the_emitter_of_write_a_component_run_in_the_loop():
+    drift = example("new-task", "write-a-component.md")
+    gaussian = example("new-emitter", "write-a-component.md")
+    env = drift.DriftConfig().build()
+    assert isinstance(env, Env)
+    experiment = Experiment.model_validate(
+        {"descriptor": {"name": "last-position"}, "policy": {"name": "mlp", "hidden": [8]}}
+    )
+    descriptor = experiment.descriptor.build(env, key=jax.random.key(0))
+    make_policy = experiment.policy.build(env)
+    population = eqx.filter_vmap(make_policy)(jax.random.split(jax.random.key(1), 16))
+    centroids = jax.random.uniform(jax.random.key(2), (32, 2), minval=-1)
+    archive = cvt_archive(centroids, make_policy(jax.random.key(3)))
+    algorithm = MAPElites(
+        scorer=experiment.scorer.build(env, key=jax.random.key(4)),
+        descriptor=descriptor,
+        emitter=gaussian.GaussianConfig().build(env, descriptor.space, 16),
+        fitness_offset=env.facts.fitness_offset,
+    )
+    state = eqx.filter_jit(MAPElites.init)(algorithm, archive, population, key=jax.random.key(5))
+    first = int(jnp.sum(state.archive.filled))
+    state, metrics = run_compiled(algorithm, state, 5)
+    assert int(jnp.sum(state.archive.filled)) > first
+    assert np.all(np.diff(np.asarray(metrics["max_fitness"])) >= 0)
