@@ -8,8 +8,11 @@ covers every leaf of the final state and every metric column, bit for bit.
     python scripts/preset_fingerprints.py --out before.json
     python scripts/preset_fingerprints.py --compare before.json
 
-``scripts/preset_fingerprints.json`` is the record of commit ``3efb017`` (the Point-Maze
-presets, ``ant-trap-smoke`` and ``walker2d-smoke``; Linux x86-64 CPU, the locked packages).
+``scripts/preset_fingerprints.json`` is the record made on 2026-12-24 by the refactor of
+issue 40 (every Point-Maze preset, the smoke presets and the black-box presets; Linux
+x86-64 CPU, the locked packages). Against its parent only the two DCRL presets moved:
+their emitter state keeps the planned parents' rows, no longer their indices (same
+archives, same metrics).
 
 ``--compare`` exits 1 and names the presets whose fingerprint moved.
 """

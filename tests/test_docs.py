@@ -1,6 +1,9 @@
 """Code in the docs runs: the stateful plugin descriptor of the configuration page."""
 
+import os
 import re
+import shlex
+import subprocess
 import sys
 import types
 from pathlib import Path
@@ -126,3 +129,25 @@ def test_the_task_and_the_emitter_of_write_a_component_run_in_the_loop():
     state, metrics = run_compiled(algorithm, state, 5)
     assert int(jnp.sum(state.archive.filled)) > first
     assert np.all(np.diff(np.asarray(metrics["max_fitness"])) >= 0)
+
+
+def command_and_output(name: str, page: str) -> tuple[list[str], str]:
+    """The command after ``<!-- command: name -->`` on the docs ``page``, and the output the page shows."""
+    text = (DOCS / page).read_text()
+    found = re.search(rf"<!-- command: {name} -->\n```bash\n(.*?)```.*?```text\n(.*?)```", text, re.S)
+    return shlex.split(found.group(1).replace("\\\n", " ")), found.group(2)
+
+
+@pytest.mark.slow
+def test_getting_started_prints_what_its_two_seed_comparison_prints_today(tmp_path):
+    """The page shows the command's output, from a process compiled as ``qdframe run`` compiles."""
+    command, shown = command_and_output("seeds", "getting-started.md")
+    out = command[command.index("--out") + 1]
+    command[command.index("--out") + 1] = str(tmp_path)
+    tests_only = ("XLA_FLAGS", "JAX_DISABLE_MOST_OPTIMIZATIONS")
+    env = {name: value for name, value in os.environ.items() if name not in tests_only}
+    done = subprocess.run(
+        [sys.executable, "-m", "qdframe", *command[1:]], capture_output=True, text=True, env=env, timeout=900
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.replace(str(tmp_path), out) == shown

@@ -1,57 +1,15 @@
 """DCRL-MAP-Elites: a descriptor-conditioned TD3 critic and actor (Faldor et al., 2023), as QDax 0.5.0's.
 
-The critic ``Q(s, a | d)`` and the greedy actor ``pi(s | d)`` take a target
-descriptor ``d`` (normalised to [-1, 1] by the descriptor's bounds) beside the
-observation. A transition of a policy that aimed at ``d'`` and reached the
-descriptor ``d`` is rewarded ``exp(-|d - d'| / lengthscale) r``: the critic learns
-the value of reaching ``d'`` with quality. Each generation the emitter proposes
-
-- ``pg_batch`` *policy-gradient* offspring: elites after ``pg_training_steps``
-  Adam steps up ``Q1(s, pi(s) | d')``, with ``d'`` the elite's own descriptor, and
-- ``ai_batch`` *actor-injected* offspring: the actor with the descriptor of an
-  elite drawn from the archive folded into its first layer's bias, a plain policy
-  of the genotype's own shape that aims at that descriptor.
-
-`DCRLMEConfig` puts it beside the iso-line GA in a `Mixture` (GA share, PG share,
-actor injection, as QDax's ``DCRLMEEmitter``); its defaults are QDax 0.5.0's.
-
-How it maps onto qdframe. The conditioning is the training of `TD3` (`qdframe.emitters.td3`)
-on *conditioned observations* ``[s, d']``: the replay buffer stores ``[s, d']`` and
-``[s', d']`` with the reweighted reward, the critic is a `TwinCritic` over them (QDax's
-``QModuleDC`` concatenates ``[s, a, d']``, the same network with its first layer's
-rows in another order) and the actor is the genotype's own network with a first
-layer widened to ``[s, d']`` (QDax's ``MLPDC``). So TD3's critic step, greedy actor
-step and policy-gradient climb run unchanged.
-
-Where qdframe differs from QDax, and why:
-
-- QDax's transitions carry a per-step ``state_desc`` (the position) and the episode's
-  descriptor; DCRL uses only the latter (``desc``, repeated over the episode's steps)
-  and the target (``desc_prime``), never ``state_desc``. qdframe's `Evaluation` has
-  the episode's descriptors, so no per-step extra is read: any bounded descriptor
-  works, whatever the rollout records.
-- ``ask`` returns genotypes only, so the target descriptors of a batch cannot ride
-  along with it (QDax's ``emit`` returns them as extra scores). Instead ``tell`` (and
-  ``init``) already draws the *next* batch's parents and targets from the archive it
-  is given, which is the archive the next ``ask`` sees, and keeps them in the state;
-  ``ask`` varies those rows. The draws are uniform among the filled niches, as
-  QDax's, only taken one step earlier.
-- QDax weights the reward at sampling time; the weight depends only on the stored
-  transition, so qdframe weights it once, when storing. QDax's example shifts and
-  clips the task's rewards with env wrappers (DCRL needs rewards >= 0), which also
-  changes its archive's fitness; qdframe shifts and clips (``reward_offset``,
-  ``clip_rewards``) only the critic's reward, so the archive keeps the task's fitness.
-- QDax's ``emit_pg`` draws its minibatches from the emitter state's key without
-  advancing it, so the next critic training starts from the very same key (the key
-  reuse of its PGA-ME emitter); qdframe draws them from ``ask``'s key.
-- Transitions of candidates whose descriptor is not finite are left out (their
-  similarity would be NaN and poison the critic); QDax stores them.
-- The critic and actor initialisations are QDax's distributions (``lecun-uniform``,
-  zero biases), not its draws.
-
-Supported: a descriptor within ``descriptor_bounds`` (by default the smallest box
-holding the descriptor's space) and a policy with one linear layer on the
-observation (an ``mlp``); anything else is refused with an error naming the field.
+The critic ``Q(s, a | d)`` and the greedy actor ``pi(s | d)`` read a target
+descriptor ``d`` (normalised to [-1, 1] by ``descriptor_bounds``) beside the
+observation; a transition that aimed at ``d'`` and reached ``d`` is rewarded
+``exp(-|d - d'| / lengthscale) r``. Each generation gives ``pg_batch``
+policy-gradient offspring (elites climbing ``Q1(s, pi(s) | d')`` at their own
+descriptor) and ``ai_batch`` actor-injected ones (the actor with an elite's
+descriptor folded into its first layer's bias). The conditioning is `TD3`'s own
+training on conditioned observations ``[s, d']``, so its critic step, greedy
+actor step and policy-gradient climb run unchanged. ``docs/dcrl.md`` has the
+options; ``docs/differences.md`` where this differs from QDax, and why.
 """
 
 from __future__ import annotations
