@@ -23,6 +23,7 @@ import numpy as np
 from brax.envs.base import State
 from pydantic import ValidationError
 
+from ..core.errors import UserError
 from ..core.protocols import Archive, Env, Scorer
 from ..core.types import Genotypes, Rollout
 from ..engine import outputs
@@ -38,7 +39,7 @@ EliteChoice = int | Literal["best"]
 """An archive cell, or ``"best"``: the elite of highest fitness."""
 
 
-class FinishedRunError(ValueError):
+class FinishedRunError(ValueError, UserError):
     """A directory that holds no finished run (a file missing or unreadable), or an elite it does not hold."""
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from jaxtyping import Float, Int
 
+from ..core.errors import UserError
 from ..engine.reevaluation import REEVALUATION_FILE
 
 RECORD_FILE = "elites.npz"
@@ -27,7 +28,7 @@ COPIED = ("config.json", "metrics.csv", REEVALUATION_FILE)
 """The run's files a record keeps as they are (the last only where the run has it)."""
 
 
-class RecordError(ValueError):
+class RecordError(ValueError, UserError):
     """A run directory that cannot be recorded (it has not finished), or a record that cannot be read."""
 
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..core.errors import UserError
 from ..engine.devices import expose_cpu_cores
 from .commands import listing, reevaluate, report, run, show, study
 from .commands.options import join_processes, use_compile_cache
-from .errors import USER_ERRORS, InvalidFile
+from .errors import InvalidFile
 
 COMMANDS = (run, study, listing, report, reevaluate, show)
 """The subcommands, in the order ``qdframe --help`` lists them (each one's shape: `qdframe.app.commands`)."""
@@ -31,8 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     Every CPU core is shown to JAX as a device, so that seeds run side by side
     are spread over the cores (see `qdframe.engine.devices`); then, if asked, the
     process joins the others of a run over several hosts and keeps its compiled
-    programs in ``--compile-cache``, before JAX computes. The errors of
-    `qdframe.app.errors` are printed in one line, with exit status 2.
+    programs in ``--compile-cache``, before JAX computes. A `UserError` is
+    printed in one line, with exit status 2.
     """
     expose_cpu_cores()
     arguments = parser().parse_args(argv)
@@ -44,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         return arguments.handler(arguments)
     except InvalidFile as error:
         print(error, file=sys.stderr)
-    except USER_ERRORS as error:
+    except UserError as error:
         print(f"error: {error}", file=sys.stderr)
     return 2
 

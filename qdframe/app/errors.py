@@ -1,8 +1,7 @@
 """What the ``qdframe`` command refuses in one line and exit status 2, rather than with a traceback.
 
-Each floor raises its own error for what it cannot do as given (a config that
-cannot be read, a run that cannot start, a directory without finished runs);
-`USER_ERRORS` lists them once, and `qdframe.app.cli.main` prints any of them as
+Every floor's error for input a user can fix derives from
+`qdframe.core.errors.UserError`, which `qdframe.app.cli.main` prints as
 ``error: <message>``. A file whose contents fail validation is an `InvalidFile`,
 printed as ``<file>: <problems>``, a problem a line.
 """
@@ -14,33 +13,7 @@ from contextlib import contextmanager
 
 from pydantic import ValidationError
 
-from ..analysis.finished_run import FinishedRunError
-from ..analysis.report import ReportError
-from ..engine.assembly import ComponentBuildError
-from ..engine.checkpoint import ResumeError
-from ..engine.devices import DeviceCountError
-from ..engine.distributed import DistributedError
-from ..engine.memory import OutOfMemoryError
-from ..engine.outputs import OutputDirectoryError
-from ..loggers import MissingPackageError
-from .sources import ConfigError, format_validation_error
-from .study import StudyError
-
-USER_ERRORS: tuple[type[Exception], ...] = (
-    ConfigError,
-    StudyError,
-    ReportError,
-    FinishedRunError,
-    # what a run refuses before it starts
-    ComponentBuildError,
-    OutputDirectoryError,
-    MissingPackageError,
-    DeviceCountError,
-    DistributedError,
-    OutOfMemoryError,
-    ResumeError,
-)
-"""The errors the command prints as ``error: <message>`` (exit status 2)."""
+from .sources import format_validation_error
 
 
 class InvalidFile(Exception):

@@ -14,10 +14,11 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
+from ..core.errors import UserError
 from ..experiment import Experiment
 
 
-class ConfigError(ValueError):
+class ConfigError(ValueError, UserError):
     """A config, preset, override or seed list that cannot be read as given."""
 
 

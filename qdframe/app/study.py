@@ -38,6 +38,7 @@ from tqdm.auto import tqdm
 
 from ..analysis.report import finished as has_results
 from ..analysis.run_record import write_record
+from ..core.errors import UserError
 from ..engine.checkpoint import checkpoints
 from ..engine.distributed import barrier, is_writer
 from ..experiment import Experiment
@@ -49,7 +50,7 @@ PLAN = "study.json"
 LABEL = "method.txt"
 
 
-class StudyError(ValueError):
+class StudyError(ValueError, UserError):
     """A study file that cannot run: an invalid method, or a grid that differs from the one already run."""
 
 

@@ -12,11 +12,12 @@ import warnings
 from importlib.metadata import EntryPoint, entry_points
 
 from .config import CONFIG_BASES, ComponentConfig
+from .errors import UserError
 
 GROUPS: tuple[str, ...] = tuple(CONFIG_BASES)
 
 
-class RegistryError(ValueError):
+class RegistryError(ValueError, UserError):
     """A registered entry point is broken or names a component that is not there."""
 
 

@@ -9,6 +9,7 @@ import equinox as eqx
 import jax
 from jaxtyping import PyTree
 
+from ..core.errors import UserError
 from ..core.protocols import Archive, Descriptor, Scorer, Task
 from ..core.types import Genotypes, Key, policy_keys, population_size
 from .devices import population_mesh, replicate
@@ -102,7 +103,7 @@ def features_example(scorer: Scorer, descriptor: Descriptor, population: Genotyp
     return jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), features)
 
 
-class ComponentBuildError(ValueError):
+class ComponentBuildError(ValueError, UserError):
     """A component that refused what it was built with (a grid over the simplex), named by its field."""
 
 

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..core.errors import UserError
 from .archive_io import ArchiveFileError, load_tree, save_tree
 from .distributed import is_writer, local
 from .map_elites import QDState
@@ -82,7 +83,7 @@ def load_latest(
     return None
 
 
-class ResumeError(RuntimeError):
+class ResumeError(RuntimeError, UserError):
     """A resume that cannot resume: a run without a readable checkpoint, or runs without one in common.
 
     Raised before anything is written, so the runs' directories stay as they were.

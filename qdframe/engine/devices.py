@@ -18,6 +18,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ..core.errors import UserError
 from .distributed import DistributedError
 from .placement import POPULATION
 
@@ -72,7 +73,7 @@ def shard_seeds(tree: Tree, seeds: int, population: int = 1) -> Tree:
     return eqx.combine(jax.device_put(arrays, sharding), static)
 
 
-class DeviceCountError(ValueError):
+class DeviceCountError(ValueError, UserError):
     """``algorithm.devices`` names more devices than there are, or a count the batch does not split over."""
 
 

@@ -15,10 +15,12 @@ import jax
 import jax.numpy as jnp
 from jax.experimental import multihost_utils
 
+from ..core.errors import UserError
+
 Tree = TypeVar("Tree")
 
 
-class DistributedError(ValueError):
+class DistributedError(ValueError, UserError):
     """A run over several processes that cannot start: flags that do not fit, no cluster, PPO."""
 
 

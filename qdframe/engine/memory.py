@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import jax
 
+from ..core.errors import UserError
 from .assembly import assemble
 
 if TYPE_CHECKING:
@@ -42,7 +43,7 @@ def free_memory_bytes() -> int:
     return _host_available_bytes() if free is None else free
 
 
-class OutOfMemoryError(MemoryError):
+class OutOfMemoryError(MemoryError, UserError):
     """A run's compiled chunk needs more memory per device than its devices have free."""
 
 

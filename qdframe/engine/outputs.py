@@ -13,6 +13,7 @@ import numpy as np
 from brax.envs.base import State
 from jaxtyping import Float
 
+from ..core.errors import UserError
 from ..core.spaces import Box
 from ..core.types import Fitness, Genotypes, Key, Rollout, policy_keys, population_size
 from .archive_io import save_archive
@@ -44,7 +45,7 @@ REPLAY_SEED = 0
 """The seed of the key every replay of elites scores with (`replay`, `replay_with_states`)."""
 
 
-class OutputDirectoryError(ValueError):
+class OutputDirectoryError(ValueError, UserError):
     """An output directory already holds another run, or a run that should be resumed."""
 
 

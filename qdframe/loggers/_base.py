@@ -6,10 +6,11 @@ import importlib
 from collections.abc import Iterator
 from types import ModuleType
 
+from ..core.errors import UserError
 from ..core.types import MetricRows
 
 
-class MissingPackageError(ImportError):
+class MissingPackageError(ImportError, UserError):
     """A logger's optional package is not installed; the message names the extra that installs it."""
 
 

@@ -15,6 +15,7 @@ from typing import Any, cast
 import numpy as np
 
 from ...core.config import AlgorithmConfig, EnvConfig
+from ...core.errors import UserError
 from ...core.registry import lookup
 from ...engine.reevaluation import REEVALUATION_FILE
 from ..run_record import RECORD_FILE
@@ -24,7 +25,7 @@ SEED_DIRECTORY = re.compile(r"seed\d+")
 """The name of a seed's directory in a multi-seed run (``runs/X/seed0``)."""
 
 
-class ReportError(ValueError):
+class ReportError(ValueError, UserError):
     """No runs to report on, a run whose files cannot be read, or two runs in the same place."""
 
 
