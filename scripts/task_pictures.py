@@ -2,7 +2,7 @@
 
 Ants start with their torso moving at 10 m/s, legs idle, in a fan of
 directions; the paths show where the walls stop them. The same drive is what
-``tests/test_physics_tasks.py`` checks.
+``tests/envs/test_physics_tasks.py`` checks.
 
     python scripts/task_pictures.py
 """

@@ -7,7 +7,7 @@ elites ``pg_training_steps`` Adam steps up the critic's value of its own
 actions, and adds the greedy actor as the last offspring.
 
 It does what QDax 0.5.0's PGA-ME emitter does (the stack the paper ran);
-``tests/test_td3.py`` checks its critic, greedy-actor and policy-gradient updates
+``tests/emitters/test_td3.py`` checks its critic, greedy-actor and policy-gradient updates
 against numbers recorded from QDax.
 
 In a policy-gradient step every offspring sees the same sampled states, so the

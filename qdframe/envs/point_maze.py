@@ -45,7 +45,7 @@ class PointMaze(eqx.Module, BraxEnv):
     a wall it crosses (keeping x; `_stop_at_walls` has QDax 0.5.0's exact
     rule), then clips the position to the arena. Reward: minus the distance to
     the goal; done once inside the goal square. Step for step this is QDax
-    0.5.0's task (``tests/test_point_maze.py`` replays its recorded episodes).
+    0.5.0's task (``tests/envs/test_point_maze.py`` replays its recorded episodes).
     """
 
     episode_length: int = eqx.field(static=True)

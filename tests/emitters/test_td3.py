@@ -21,7 +21,7 @@ from qdframe.policies.mlp import MLPConfig, MLPPolicy
 from helpers import ARENA, cvt_archive, defaults, make_evaluation, make_rollout
 
 MLP = defaults(MLPConfig, "activation", "init")
-QDAX = np.load(Path(__file__).parent / "data" / "td3_qdax.npz")
+QDAX = np.load(Path(__file__).parents[1] / "data" / "td3_qdax.npz")
 """Recorded by ``tests/data/record_td3_qdax.py`` with QDax 0.5.0's PGA-ME emitter (see there)."""
 
 

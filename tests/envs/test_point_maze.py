@@ -123,7 +123,7 @@ def replay(env: PointMaze, starts, actions):
 def test_replays_qdax_episodes_step_for_step(env):
     # Recorded from QDax 0.5.0 by tests/data/record_point_maze_qdax.py: random, large and
     # wall-grazing actions; a grazing episode passes both walls' open ends.
-    fixture = np.load(Path(__file__).parent / "data" / "point_maze_qdax.npz")
+    fixture = np.load(Path(__file__).parents[1] / "data" / "point_maze_qdax.npz")
     positions, dones = replay(env, fixture["starts"], fixture["actions"])
     assert len(fixture["kind"]) >= 200
     np.testing.assert_allclose(np.asarray(positions), fixture["positions"], atol=1e-6, rtol=0)

@@ -66,7 +66,7 @@ def small_experiment(preset: str) -> Experiment:
 
 def test_presets_cover_every_task_and_descriptor_and_validate():
     qd_presets = [name for name in preset_names() if name.startswith("pointmaze-") and "-ppo" not in name]
-    assert qd_presets == sorted(SMALL)  # tests/test_ppo.py runs the PPO presets
+    assert qd_presets == sorted(SMALL)  # tests/algorithms/test_ppo.py runs the PPO presets
     for task in ("walker2d", "ant-trap", "ant-maze"):
         for method in ("occupancy", "custom", "snapshots", "random", "aurora", "smoke"):
             assert f"{task}-{method}" in preset_names()

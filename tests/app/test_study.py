@@ -143,7 +143,7 @@ def test_the_study_command_runs_a_shard(tmp_path, capsys):
 
 
 def test_the_shipped_studies_plan_without_error():
-    folder = Path(__file__).resolve().parents[1] / "studies"
+    folder = Path(__file__).resolve().parents[2] / "studies"
     studies = {path.stem: path for path in sorted(folder.glob("*.yaml"))}
     assert list(studies) == [
         "bin-prior",
@@ -289,7 +289,7 @@ def test_a_fresh_clone_goes_on_from_the_committed_records_and_refuses_records_of
 
 def test_the_committed_records_are_finished_runs_of_their_study_files():
     """A fresh clone skips exactly the committed runs: each record is its study's run, finished, small."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     seen = 0
     for path in sorted((root / "studies").glob("*.yaml")):
         study = StudySpec.from_file(path)
@@ -311,7 +311,7 @@ def test_the_committed_records_are_finished_runs_of_their_study_files():
 @pytest.mark.slow
 def test_the_authors_report_rebuilds_from_its_committed_records(tmp_path, monkeypatch):
     """``qdframe report`` on the committed records gives the committed report, table for table."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     committed = root / "docs" / "results" / "pointmaze-authors"
     made_by = re.search(r"made by `([^`]+)`", (committed / "report.md").read_text())
     assert made_by is not None

@@ -102,13 +102,16 @@ grid = seeds_side_by_side(ISO_LINE, [0, 1, 2, 3], devices=2)
 print(json.dumps({n: same(runs[1], run) for n, run in runs.items()} | {"grid": list(map(same, alone, grid))}))
 """
     flags = f"{fusion_emitters(os.environ['XLA_FLAGS'])} --xla_force_host_platform_device_count=8"
+    # the test module imports the tests' own modules (compiling), which live one folder up
+    tests = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    on_path = os.pathsep.join(filter(None, [tests, os.environ.get("PYTHONPATH")]))
     done = subprocess.run(
         [sys.executable, "-c", script],
         capture_output=True,
         text=True,
         timeout=900,
         cwd=os.path.dirname(__file__),
-        env=os.environ | {"XLA_FLAGS": flags},
+        env=os.environ | {"XLA_FLAGS": flags, "PYTHONPATH": on_path},
         check=True,
     )
     assert json.loads(done.stdout.splitlines()[-1]) == {"1": True, "2": True, "8": True, "grid": [True] * 4}

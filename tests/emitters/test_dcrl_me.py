@@ -23,7 +23,7 @@ from qdframe.policies.mlp import MLPConfig, MLPPolicy
 from helpers import ARENA, cvt_archive, defaults, make_evaluation, make_rollout
 
 MLP = defaults(MLPConfig, "activation", "init")
-QDAX = np.load(Path(__file__).parent / "data" / "dcrl_qdax.npz")
+QDAX = np.load(Path(__file__).parents[1] / "data" / "dcrl_qdax.npz")
 """Recorded by ``tests/data/record_dcrl_qdax.py`` with QDax 0.5.0's DCRL emitter (see there)."""
 OBS, ACTION, DESC = 3, 2, 2
 BOUNDS = (tuple(QDAX["lower"].tolist()), tuple(QDAX["upper"].tolist()))
