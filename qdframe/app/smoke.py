@@ -1,8 +1,8 @@
 """A config shrunk to seconds: the same components, tiny sizes, to check that it runs.
 
-`smoke_size` sets each of `SMOKE`'s fields where the config has that section and
-the result still validates, and leaves the rest as it is; every component keeps
-its kind and options. The preset fingerprints (``scripts/preset_fingerprints.py``)
+`smoke_size` sets each of `SMOKE`'s fields wherever the result still validates
+(the component has that option), and leaves the rest as it is; every component
+keeps its kind and its other options. The preset fingerprints (``scripts/preset_fingerprints.py``)
 and the contract tests of every registered component run at this size.
 """
 
@@ -30,20 +30,21 @@ SMOKE: dict[str, Any] = {
     "emitter.td3.replay_size": 1000,
     "emitter.td3.critic_training_steps": 2,
     "emitter.td3.pg_training_steps": 2,
-    "emitter.td3.batch_size": 8,
+    "emitter.td3.transitions_batch": 8,
+    "emitter.td3.critic_hidden": [8],
     "emitter.instances": 2,
 }
-"""Dotted fields and their smoke sizes, set where the config has the section."""
+"""Dotted fields and their smoke sizes, set where the component has the option."""
 
 
 def smoke_size(raw: dict[str, Any]) -> dict[str, Any]:
-    """``raw`` (an experiment's fields) with each `SMOKE` field set where its section exists and validates."""
+    """``raw`` (an experiment's fields) with each `SMOKE` field set wherever the result validates."""
     for dotted, value in SMOKE.items():
         *sections, field = dotted.split(".")
         trial = copy.deepcopy(raw)
         target = trial
         for section in sections:
-            target = target.get(section) if isinstance(target, dict) else None
+            target = target.setdefault(section, {}) if isinstance(target, dict) else None
         if not isinstance(target, dict):
             continue
         target[field] = value
