@@ -7,6 +7,7 @@ what was expected, so that a Python caller gets an exception and the
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -68,10 +69,15 @@ def load_experiment(config: str, *overrides: str) -> Experiment:
     As ``qdframe run CONFIG --set PATH=VALUE`` reads it: ``load_experiment("pointmaze-occupancy",
     "generations=50")``. An invalid result raises pydantic's ``ValidationError``, naming the field.
     """
+    return Experiment.model_validate(load_overridden(config, overrides))
+
+
+def load_overridden(config: str, overrides: Iterable[str]) -> dict[str, Any]:
+    """`load_raw` of ``config`` with each ``PATH=VALUE`` of ``overrides`` applied in turn, not validated."""
     raw = load_raw(config)
     for assignment in overrides:
         apply_override(raw, assignment)
-    return Experiment.model_validate(raw)
+    return raw
 
 
 def merge_sections(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:

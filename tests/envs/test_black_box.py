@@ -19,15 +19,10 @@ from qdframe.engine.assembly import build_parts
 from qdframe.envs.arm import PlanarArm
 from qdframe.envs.linear_projection import LinearProjection
 
+from tiny import TINY_BLACK_BOX
+
 GENOTYPE = jnp.zeros(3)
-TASK = {
-    "env": {"name": "sphere", "dimension": 6},
-    "policy": {"name": "vector"},
-    "scorer": {"name": "function"},
-    "descriptor": {"name": "measures"},
-    "archive": {"name": "grid", "cells": [8, 8]},
-    "batch_size": 16,
-}
+TASK = TINY_BLACK_BOX | {"env": {"name": "sphere", "dimension": 6}, "batch_size": 16}
 
 
 @pytest.mark.parametrize("function", ["sphere", "rastrigin"])

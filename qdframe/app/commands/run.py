@@ -9,7 +9,7 @@ from ...analysis.summary import write_summary
 from ...engine.distributed import is_writer
 from ...experiment import Experiment
 from ..errors import validating
-from ..sources import ConfigError, apply_override, load_raw, parse_seeds
+from ..sources import ConfigError, load_overridden, parse_seeds
 from .options import compile_cache_options, distributed_options, quiet_option
 
 NAME = "run"
@@ -60,9 +60,7 @@ def handle(arguments: argparse.Namespace) -> int:
     base = Path(arguments.out) if arguments.out is not None else None
     experiments = {}
     for config, name in zip(arguments.config, run_names(arguments.config), strict=True):
-        raw = load_raw(config)
-        for assignment in arguments.set:
-            apply_override(raw, assignment)
+        raw = load_overridden(config, arguments.set)
         if base is not None:
             raw["output_dir"] = str(base / name if several else base)
         raw.setdefault("output_dir", str(Path("runs") / name))
