@@ -73,7 +73,13 @@ nav:
       - "Report: DCRL-ME against PGA-ME": results/dcrl-pointmaze/report.md
       - "Beside pyribs and QDax: CMA-ME and CMA-MAE": results/cma-sphere.md
       - "Speed beside QDax 0.5.0": results/speed.md
-  - Benchmarks: benchmarks.md
+  - Benchmarks:
+      - benchmarks/index.md
+      - "The compiled generation": benchmarks/generation.md
+      - "Beside QDax and pyribs": benchmarks/peers.md
+      - "Occupancy bins and descriptors": benchmarks/occupancy.md
+      - "Physics and PPO": benchmarks/physics-and-baselines.md
+      - "Seeds, devices and studies": benchmarks/runs.md
 
 markdown_extensions:
   - admonition

@@ -13,7 +13,8 @@ measurement that takes longer than one sitting goes on pair by pair, on this
 machine or a fresh one; killing it loses only the run in progress. Runs write
 their directories under ``--out``.
 
-    python benchmarks/ppo_budget.py --generations 1000 --seeds 0 1 2   # docs/benchmarks.md has the figures
+    # docs/benchmarks/physics-and-baselines.md has the figures
+    python benchmarks/ppo_budget.py --generations 1000 --seeds 0 1 2
     python benchmarks/ppo_budget.py --task walker2d --generations 100
 """
 
