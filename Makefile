@@ -13,7 +13,7 @@ WORKERS ?= 2
 PYTEST := $(BIN)/python -m pytest -n $(WORKERS) --dist loadfile
 LINTED := qdframe tests benchmarks plugins scripts
 
-.PHONY: run test test-fast test-all docs bench check-lock lock clean
+.PHONY: run test test-fast test-all docs docs-shots bench check-lock lock clean
 
 $(BIN)/qdframe: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,10 @@ test-all: $(BIN)/qdframe
 docs: $(BIN)/qdframe
 	$(BIN)/mkdocs build --strict
 
+# The built site as headless Chromium shows it (Debian's chromium), one PNG per page in docs-shots/.
+docs-shots: docs
+	$(BIN)/python scripts/docs_screenshots.py --out docs-shots
+
 bench: $(BIN)/qdframe
 	$(BIN)/python benchmarks/generation_phases.py
 
@@ -61,4 +65,4 @@ lock:
 	rm -rf .venv-lock
 
 clean:
-	rm -rf $(VENV) .venv-lock site runs
+	rm -rf $(VENV) .venv-lock site docs-shots runs
