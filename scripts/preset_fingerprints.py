@@ -8,13 +8,13 @@ covers every leaf of the final state and every metric column, bit for bit.
     python scripts/preset_fingerprints.py --out before.json
     python scripts/preset_fingerprints.py --compare before.json
 
-``scripts/preset_fingerprints.json`` is the record made on 2026-12-24, after the refactor
-of issue 40 (every Point-Maze preset, the smoke presets and the black-box presets; Linux
-x86-64 CPU, the locked packages). Against its parent, at the smoke sizes of then, only
-the two DCRL presets had moved: their emitter state keeps the planned parents' rows, no
-longer their indices (same archives, same metrics). The record was then remade, same
-code, when the smoke sizes began to shrink a policy-gradient emitter's critic and batch
-and to set options a config leaves at their defaults.
+``scripts/preset_fingerprints.json`` is the record made on 2026-12-24 (every Point-Maze preset,
+the smoke presets and the black-box presets; Linux x86-64 CPU, the locked packages), after
+the last change of issue 40 that moves results: `MAPElites.init` and `start` draw their
+keys by name (`_initial_keys`), no longer six keys of which one went unused, so every
+preset that runs the MAP-Elites loop moved and only `pointmaze-ppo` kept its print.
+Before it, the refactor of issue 40 had moved only the two DCRL presets (their emitter
+state keeps the planned parents' rows, no longer their indices).
 
 ``--compare`` exits 1 and names the presets whose fingerprint moved.
 """

@@ -177,7 +177,7 @@ class Descriptor(Protocol):
         """Where the descriptors lie: a `Box`, the `Simplex`, an `Unbounded` latent."""
         ...
 
-    def features(self, rollout: Trace) -> PyTree:
+    def features(self, trace: Trace) -> PyTree:
         """What an archive keeps per elite: leaves with a leading axis of one row per policy.
 
         ``{}`` where the descriptor is not ``learned``: its elites are never re-described.
@@ -191,8 +191,8 @@ class Descriptor(Protocol):
         """
         ...
 
-    def __call__(self, state: PyTree, rollout: Trace, *, keys: Keys) -> Descriptors:
-        """One descriptor per policy (``rollout.repeats`` rollouts each); ``keys`` has one key per policy."""
+    def __call__(self, state: PyTree, trace: Trace, *, keys: Keys) -> Descriptors:
+        """One descriptor per policy (``trace.repeats`` rollouts each, for a `Rollout`); ``keys`` has one key per policy."""
         ...
 
     def describe(self, state: PyTree, features: PyTree) -> Descriptors:

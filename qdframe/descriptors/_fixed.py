@@ -30,7 +30,7 @@ class AbstractFixedDescriptor(eqx.Module):
         """Number of descriptor coordinates."""
         return self.space.size
 
-    def features(self, rollout: Trace) -> dict:
+    def features(self, trace: Trace) -> dict:
         """Nothing to keep per elite: ``{}``."""
         return {}
 

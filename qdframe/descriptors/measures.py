@@ -21,9 +21,9 @@ class Measures(AbstractFixedDescriptor):
 
     space: Box
 
-    def __call__(self, state: None, rollout: Measurements, *, keys: Keys) -> Descriptors:
+    def __call__(self, state: None, measurements: Measurements, *, keys: Keys) -> Descriptors:
         """One row of measures per solution."""
-        return rollout.per_policy(rollout.values)
+        return measurements.per_policy(measurements.values)
 
 
 class MeasuresConfig(DescriptorConfig):

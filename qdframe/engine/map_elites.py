@@ -64,13 +64,11 @@ class MAPElites(eqx.Module):
         features, and describes it. The emitter is initialised on the filled
         archive with the population's `Evaluation` (no ``tell`` follows).
         """
-        # Six keys, as when a ``tell`` followed ``init``: the fifth is unused, so
-        # that the loop's key, and runs whose emitter learns nothing, stay as they were.
-        descriptor_key, _, score_key, describe_key, _, _ = jax.random.split(key, 6)
-        fitness, trace, features = self.score(genotypes, key=score_key)
-        descriptor_state = self.descriptor.init(features, key=descriptor_key)
-        descriptors = self.describe(descriptor_state, trace, key=describe_key)
-        return self._start(archive, genotypes, fitness, descriptors, trace, features, descriptor_state, key)
+        keys = _initial_keys(key)
+        fitness, trace, features = self.score(genotypes, key=keys["score"])
+        descriptor_state = self.descriptor.init(features, key=keys["descriptor"])
+        descriptors = self.describe(descriptor_state, trace, key=keys["describe"])
+        return self._start(archive, genotypes, fitness, descriptors, trace, features, descriptor_state, keys)
 
     def start(
         self,
@@ -91,8 +89,9 @@ class MAPElites(eqx.Module):
         """
         self._refuse_learned_descriptor("start")
         trace = Measurements(descriptors) if trace is None else trace
-        state = self.descriptor.init({}, key=jax.random.split(key, 6)[0])
-        return self._start(archive, genotypes, fitness, descriptors, trace, {}, state, key)
+        keys = _initial_keys(key)
+        state = self.descriptor.init({}, key=keys["descriptor"])
+        return self._start(archive, genotypes, fitness, descriptors, trace, {}, state, keys)
 
     def _start(
         self,
@@ -103,16 +102,15 @@ class MAPElites(eqx.Module):
         trace: Trace,
         features: PyTree,
         descriptor_state: PyTree,
-        key: Key,
+        keys: dict[str, Key],
     ) -> QDState:
-        """The first state: the population inserted, the emitter initialised on it (keys as `init` splits)."""
-        _, emitter_key, _, _, _, key = jax.random.split(key, 6)
+        """The first state: the population inserted, the emitter initialised on it (`_initial_keys`)."""
         archive, evaluation = self.insert(archive, genotypes, fitness, descriptors, trace, features)
         return QDState(
             archive=archive,
-            emitter_state=self.placement.spread(self.emitter.init(archive, evaluation, key=emitter_key)),
+            emitter_state=self.placement.spread(self.emitter.init(archive, evaluation, key=keys["emitter"])),
             descriptor_state=descriptor_state,
-            key=key,
+            key=keys["next"],
             generation=jnp.zeros((), jnp.int32),
         )
 
@@ -246,6 +244,12 @@ class MAPElites(eqx.Module):
     ) -> tuple[QDState, dict[str, Float[Array, " generations"]]]:
         """``generations`` generations in one ``lax.scan``; metrics stacked per generation."""
         return jax.lax.scan(lambda s, _: self.step(s), state, length=generations)
+
+
+def _initial_keys(key: Key) -> dict[str, Key]:
+    """The keys `init` and `start` draw from theirs; ``next`` becomes the first generation's."""
+    uses = ("next", "descriptor", "score", "describe", "emitter")
+    return dict(zip(uses, jax.random.split(key, len(uses)), strict=True))
 
 
 def _generation_keys(key: Key) -> dict[str, Key]:
