@@ -2,7 +2,8 @@
 
 Tests that need other sizes say so by changing fields of `TINY` (``TINY | {...}``),
 so every difference from it is visible where it is made. `TINY_BLACK_BOX` is the
-same for a black-box task.
+same for a black-box task; its archive is a CVT one, which fits measures of any
+dimension (the QD suite's tasks have 1-d ones as well as 2-d).
 """
 
 TINY = {
@@ -20,7 +21,7 @@ TINY_BLACK_BOX = {
     "policy": {"name": "vector"},
     "scorer": {"name": "function"},
     "descriptor": {"name": "measures"},
-    "archive": {"name": "grid", "cells": [8, 8]},
+    "archive": {"name": "cvt", "centroids": 32, "samples": 1000},
     "batch_size": 8,
     "generations": 4,
     "log_every": 2,
