@@ -192,7 +192,7 @@ class Descriptor(Protocol):
         ...
 
     def __call__(self, state: PyTree, trace: Trace, *, keys: Keys) -> Descriptors:
-        """One descriptor per policy (``trace.repeats`` rollouts each, for a `Rollout`); ``keys`` has one key per policy."""
+        """One descriptor per policy (a `Rollout` has ``trace.repeats`` rollouts each); one key per policy."""
         ...
 
     def describe(self, state: PyTree, features: PyTree) -> Descriptors:

@@ -9,6 +9,7 @@ needs on top: an observation prefix, a replacement reward, the torso's
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Iterator
 from typing import Literal, TypeAlias
 
@@ -18,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from brax import contact as brax_contact
 from brax.base import State as BraxState
+from brax.base import Transform
 from brax.envs.base import Env as BraxEnv
 from brax.envs.base import PipelineEnv, State
 from brax.io import html
@@ -81,12 +83,13 @@ class AbstractBraxTask(eqx.Module, BraxEnv):
         position = state.pipeline_state.x.pos[0, :2]
         info = {**state.info, "position": position}
         if self.contact_links:
-            info["feet"] = self._touching(state)
+            info["feet"] = self.touching(state.pipeline_state.x)
         obs = jnp.concatenate([self.observation_prefix(position), state.obs])
         return state.replace(obs=obs, info=info)
 
-    def _touching(self, state: State) -> Float[Array, " links"]:
-        contact = brax_contact.get(self.inner.sys, state.pipeline_state.x)
+    def touching(self, x: Transform) -> Float[Array, " links"]:
+        """1 for each of ``contact_links`` that touches anything in the links' pose ``x``, else 0."""
+        contact = brax_contact.get(self.inner.sys, x)
         first, second = contact.link_idx
         links = jnp.asarray(self.contact_links)[:, None]
         involved = (first[None, :] == links) | (second[None, :] == links)
@@ -96,6 +99,15 @@ class AbstractBraxTask(eqx.Module, BraxEnv):
     def observation_size(self) -> int:
         """Brax's observation size plus the prefix."""
         return self._observation_size
+
+    @property
+    def observation_bounds(self) -> Bounds:
+        """Every coordinate unbounded (the occupancy descriptor squashes them with ``tanh``).
+
+        Brax's joint limits are soft and its heights and angles are held only by
+        the done rules, so no box holds an observation; a task that knows one says so.
+        """
+        return (-math.inf,) * self.observation_size, (math.inf,) * self.observation_size
 
     @property
     def action_size(self) -> int:

@@ -7,7 +7,6 @@ and the torso's position.
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import equinox as eqx
@@ -16,7 +15,7 @@ from brax.envs.walker2d import Walker2d
 from pydantic import PositiveInt
 
 from ..core.config import EnvConfig
-from ..core.types import Bounds, TaskFacts
+from ..core.types import TaskFacts
 from ._brax_task import AbstractBraxTask, Backend
 
 FEET = ("foot", "foot_left")
@@ -26,7 +25,11 @@ class Walker2D(AbstractBraxTask):
     """Walker 2D: Brax's observation, reward and done rule; fitness the return.
 
     ``position`` is the torso's ``(x, y)``; the walker moves in the x-z plane,
-    so y stays 0 and only x (the distance walked) varies.
+    so y stays 0 and only x (the distance walked) varies. Every observation is
+    unbounded (`AbstractBraxTask.observation_bounds`): current Brax clips the
+    velocities to [-10, 10], but the paper's engine (``brax.v1``) did not, and
+    mapping [-10, 10] affinely onto the bins' cube would crowd the usual
+    velocities into a few of them (``benchmarks/occupancy_bins.py`` measures it).
     """
 
     inner: PipelineEnv = eqx.field(static=True)
@@ -40,21 +43,6 @@ class Walker2D(AbstractBraxTask):
         return TaskFacts(
             solved_threshold=1300.0, fitness_offset=-48.15, position_bounds=((-5.0, -1.0), (35.0, 1.0))
         )
-
-    @property
-    def observation_bounds(self) -> Bounds:
-        """Every coordinate unbounded, so the paper's occupancy squashes all of them with ``tanh``.
-
-        Brax observes the torso's height and angle and the six joint angles
-        (joint limits are soft; height and angle are held only by the done
-        rule), then the nine velocities. Current Brax clips those velocities to
-        [-10, 10], but the paper's engine (``brax.v1``) did not, so the paper
-        treated them as unbounded; the clip is a safety rail that the walker
-        rarely reaches, and mapping [-10, 10] affinely onto the bins' cube would
-        crowd the usual velocities into a few of them
-        (``benchmarks/occupancy_bins.py`` measures it).
-        """
-        return (-math.inf,) * self.observation_size, (math.inf,) * self.observation_size
 
 
 class Walker2DConfig(EnvConfig):

@@ -1,0 +1,5 @@
+# DCRL-MAP-Elites on QDax's ant_omni: walker2d-uni-dcrl-me's settings on this task, with the final x-y position as descriptor.
+base: walker2d-uni-dcrl-me
+env: {name: ant-omni, episode_length: 250}
+descriptor: {name: last-position}
+emitter: {reward_offset: 3.0}

@@ -1,0 +1,3 @@
+# MAP-Elites with the iso-line GA on QDax's halfcheetah_uni: walker2d-uni-me's settings on this task.
+base: walker2d-uni-me
+env: {name: halfcheetah-uni, episode_length: 100}
