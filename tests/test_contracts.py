@@ -23,7 +23,7 @@ from qdframe.core.protocols import Archive, BlackBox, Descriptor, Emitter, Env, 
 from qdframe.core.registry import components
 from qdframe.engine.map_elites import run_compiled
 
-from tiny import TINY, TINY_BLACK_BOX
+from tiny import HEAVY_TASKS, TINY, TINY_BLACK_BOX
 
 FIELDS = {
     "envs": "env",
@@ -68,6 +68,8 @@ def cases() -> list:
                 group == "descriptors" and not builds_on_the_tiny_task(name, kind)
             ):
                 marks.append(pytest.mark.brax)
+            if group == "envs" and name in HEAVY_TASKS:
+                marks.append(pytest.mark.heavy)
             if group == "algorithms" and not config.keeps_archive:
                 marks.append(pytest.mark.slow)
             found.append(pytest.param(field, name, kind, id=f"{group}-{name}", marks=marks))

@@ -26,3 +26,7 @@ TINY_BLACK_BOX = {
     "generations": 4,
     "log_every": 2,
 }
+
+HEAVY_TASKS = ("humanoid-omni", "humanoid-uni")
+"""Tasks whose step alone compiles for 20 s or more here (the humanoid's 244 observations):
+the tests that run every registered task compile them in the heavy tier (`make test-all`)."""

@@ -33,7 +33,7 @@ from jaxtyping import Array, Float
 from pydantic import PositiveInt
 
 from ..core.config import EnvConfig
-from ..core.types import Key, TaskFacts
+from ..core.types import Bounds, Key, TaskFacts
 from ._brax_task import AbstractBraxTask, Backend, brax_numerics
 
 OMNI_BOUND = 30.0
@@ -91,6 +91,15 @@ class LocomotionTask(AbstractBraxTask):
             fitness_offset=-self.reward_offset * self.episode_length,
             position_bounds=((-OMNI_BOUND, -OMNI_BOUND), (OMNI_BOUND, OMNI_BOUND)),
         )
+
+    @property
+    def action_bounds(self) -> Bounds:
+        """[-1, 1] per actuator, the policy's ``tanh`` range, as QDax's policies act.
+
+        Brax clips each action to its actuator's control range, which is [-1, 1]
+        but for the humanoid's [-0.4, 0.4]: its actions beyond are taken at the range's end.
+        """
+        return (-1.0,) * self.action_size, (1.0,) * self.action_size
 
     def reset(self, rng: Key) -> State:
         """Brax's reset (Brax's initial pose at rest where ``fixed_start``); the start's extras."""

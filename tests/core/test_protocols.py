@@ -13,6 +13,7 @@ from qdframe.core.spaces import AbstractSpace
 from qdframe.core.types import Rollout
 
 from helpers import ARENA, occupancy
+from tiny import HEAVY_TASKS
 
 KEY = jax.random.key(0)
 ENV = lookup("envs", "point-maze")().build()
@@ -73,7 +74,11 @@ def test_black_box_tasks_implement_their_protocol_and_nothing_of_an_env(name):
     assert fitness.shape == (3,) and measures.shape == (3, len(task.measure_bounds[0]))
 
 
-PHYSICS = [pytest.param(name, marks=pytest.mark.brax) for name in EPISODIC if name != "point-maze"]
+PHYSICS = [
+    pytest.param(name, marks=[pytest.mark.brax, *([pytest.mark.heavy] if name in HEAVY_TASKS else [])])
+    for name in EPISODIC
+    if name != "point-maze"
+]
 
 
 @pytest.mark.parametrize("name", ["point-maze", *PHYSICS])
@@ -92,8 +97,9 @@ def test_env_observations_stay_within_their_declared_bounds(name):
     observations = np.asarray(jax.jit(jax.vmap(episode))(jax.random.split(KEY, 4)))
     low, high = (np.asarray(bound) for bound in env.observation_bounds)
     assert np.all(observations >= low - 1e-6) and np.all(observations <= high + 1e-6)
-    if name.startswith("ant"):
-        # The ants' bounded coordinates are exactly the torso's orientation, a unit quaternion once stepped.
+    if name.startswith(("ant-trap", "ant-maze")):
+        # The paper's ants' bounded coordinates are exactly the torso's orientation, a unit quaternion
+        # once stepped (the suite's ants, as QDax's, declare no bound).
         bounded = np.isfinite(low) & np.isfinite(high)
         np.testing.assert_allclose(np.linalg.norm(observations[:, 1:, bounded], axis=-1), 1.0, rtol=1e-5)
 

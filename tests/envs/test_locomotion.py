@@ -96,21 +96,24 @@ def test_descriptors_from_qdax_link_poses_equal_qdax_s(name):
         np.testing.assert_array_equal(feet, descriptor)
 
 
-# The largest differences seen (brax 0.14.2 against 0.10.5, jax 0.10.2 against 0.4.30, x86-64),
-# times about 10: after 1 step every task agrees to float32 rounding; the half-cheetah drifts
-# fastest (4e-5 in the reward after 10 steps, 0.9 in a joint after 100).
-DRIFT = {1: (1e-5, 3e-4), 10: (5e-4, 1e-3)}
+# Bounds on |qdframe - QDax| of the reward and of every joint position after 1, 10 and 100 steps:
+# about 10 times the largest seen (brax 0.14.2 against 0.10.5, jax 0.10.2 against 0.4.30, x86-64).
+# After 1 step every task agrees to float32 rounding; after 100, only the half-cheetah has drifted
+# far (0.28 in the reward, 0.92 in a joint), the others by 3e-4 at most. `-s` prints the figures.
+DRIFT = {1: (1e-5, 3e-4), 10: (5e-4, 1e-3), 100: (3.0, 10.0)}
 
 
 @pytest.mark.parametrize("name", CONFIGS)
-def test_the_same_actions_from_the_same_start_follow_qdax_for_ten_steps(name):
+def test_the_same_actions_from_the_same_start_follow_qdax(name):
     ours = replay(name)
     np.testing.assert_array_equal(ours["start_q"], qdax(name, "q")[0])
-    for step, (reward_tolerance, q_tolerance) in DRIFT.items():
-        np.testing.assert_allclose(
-            ours["reward"][step - 1], qdax(name, "reward")[step], atol=reward_tolerance
-        )
-        np.testing.assert_allclose(ours["q"][step - 1], qdax(name, "q")[step], atol=q_tolerance)
+    seen = []
+    for step, (reward_atol, q_atol) in DRIFT.items():
+        reward = abs(float(ours["reward"][step - 1]) - float(qdax(name, "reward")[step]))
+        joints = float(np.abs(ours["q"][step - 1] - qdax(name, "q")[step]).max())
+        seen.append(f"step {step}: reward {reward:.1e}, joints {joints:.1e}")
+        assert reward <= reward_atol and joints <= q_atol, seen[-1]
+    print(f"{name}: " + "; ".join(seen))
     # QDax's last step is done by truncation; before it, the two stacks end episodes alike.
     np.testing.assert_array_equal(ours["done"][: STEPS - 1], qdax(name, "done")[1:STEPS])
 
