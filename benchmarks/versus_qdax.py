@@ -1,14 +1,18 @@
 """qdframe beside QDax 0.5.0: seconds per generation or per rollout, side by side, and their ratio.
 
 Three Point-Maze configurations, each at one preset's sizes (batch 128, 200
-steps, policy 64x64, a CVT archive of 1001 centroids):
+steps, policy 64x64, a CVT archive of 1001 centroids), and two on QDax's Brax suite
+(``ga-ant-omni``, ``ga-walker2d-uni``: iso-line MAP-Elites at the ``*-me`` presets' sizes,
+QDax's example notebook's, on the spring pipeline, each side with QDax's descriptor):
 - ``ga-occupancy``: iso-line MAP-Elites, occupancy over 501 state-action bins
   (``pointmaze-occupancy``);
 - ``ga-custom``: the same with the final position (``pointmaze-custom``);
 - ``pga-occupancy``: PGA-MAP-Elites, table 4, critic 64x64 (``pointmaze-pga-occupancy``);
-and two physics ones, ``ant-trap-steps`` and ``ant-maze-steps``: 128 ants (the
-``*-occupancy`` presets' task, walls included) stepped 200 steps under uniform
-random actions, against QDax's brax.v1 ``anttrap`` and ``antmaze``.
+and physics ones, 128 robots stepped 200 steps under uniform random actions:
+``ant-trap-steps`` and ``ant-maze-steps`` (the ``*-occupancy`` presets' task, walls
+included) against QDax's brax.v1 ``anttrap`` and ``antmaze``, and ``ant-omni-steps``
+and ``walker2d-uni-steps`` (the suite's tasks on ``spring``) against QDax's
+``qdax.tasks.brax.v2`` ones on the same pipeline.
 
 Each side runs in its own process (the two stacks need different JAX versions):
 qdframe from this venv, QDax 0.5.0 with brax.v1's Point-Maze from the reference
@@ -32,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import importlib
 import json
 import os
 import platform
@@ -53,13 +58,21 @@ PRESETS = {
     "ga-occupancy": "pointmaze-occupancy",
     "ga-custom": "pointmaze-custom",
     "pga-occupancy": "pointmaze-pga-occupancy",
+    "ga-ant-omni": "ant-omni-me",
+    "ga-walker2d-uni": "walker2d-uni-me",
 }
+SUITE = {"ga-ant-omni": "ant_omni", "ga-walker2d-uni": "walker2d_uni"}
+"""The configurations on QDax's Brax suite (``qdax.tasks.brax.v2``), at the presets' sizes: QDax's
+``examples/mapelites.ipynb`` (batch 100, 100 steps from a fresh reset each, 64x64, 1024 niches)."""
 STEPS = {
-    "ant-trap-steps": ("ant-trap-occupancy", "anttrap"),
-    "ant-maze-steps": ("ant-maze-occupancy", "antmaze"),
+    "ant-trap-steps": ("ant-trap-occupancy", "v1", "anttrap"),
+    "ant-maze-steps": ("ant-maze-occupancy", "v1", "antmaze"),
+    "ant-omni-steps": ("ant-omni-me", "v2", "ant_omni"),
+    "walker2d-uni-steps": ("walker2d-uni-me", "v2", "walker2d_uni"),
 }
-"""The physics configurations: qdframe's preset whose task is stepped, and QDax's brax.v1 task."""
-CHUNKS = {"ga-occupancy": 50, "ga-custom": 50, "pga-occupancy": 4} | dict.fromkeys(STEPS, 1)
+"""The physics configurations: qdframe's preset whose task is stepped, and QDax's task (its
+``qdax.tasks.brax`` module and name)."""
+CHUNKS = {"ga-occupancy": 50, "ga-custom": 50, "pga-occupancy": 4} | dict.fromkeys([*STEPS, *SUITE], 1)
 """Generations (rollouts, for the physics) per timed call: a GA generation takes tens of
 milliseconds, a PGA one seconds."""
 ROLLOUT = (128, 200)
@@ -117,9 +130,13 @@ def qdax_side(config: str, chunk: int, tessellations: Path, devices: str) -> tup
     from qdax.tasks.brax import v1 as environments
 
     if config in STEPS:
-        env = environments.create(STEPS[config][1], episode_length=1000)
+        _, module, name = STEPS[config]
+        tasks = environments if module == "v1" else importlib.import_module("qdax.tasks.brax.v2")
+        env = tasks.create(name, episode_length=1000)
         call = random_rollout(env, jax.random.split(jax.random.PRNGKey(0), ROLLOUT[0]), ROLLOUT[1])
         return lambda: jax.block_until_ready(call()), jax.__version__
+    if config in SUITE:
+        return qdax_suite_side(SUITE[config], chunk, tessellations), jax.__version__
     from qdax.core.emitters.mutation_operators import isoline_variation
     from qdax.core.emitters.pga_me_emitter import PGAMEConfig, PGAMEEmitter
     from qdax.core.emitters.standard_emitters import MixingEmitter
@@ -179,6 +196,60 @@ def qdax_side(config: str, chunk: int, tessellations: Path, devices: str) -> tup
         jax.block_until_ready(metrics)
 
     return call, jax.__version__
+
+
+def qdax_suite_side(name: str, chunk: int, tessellations: Path) -> Callable[[], None]:
+    """QDax 0.5.0's MAP-Elites on its suite task ``name`` as its ``examples/mapelites.ipynb`` runs it."""
+    import functools
+
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+    import qdax.tasks.brax.v2 as environments
+    from qdax.core.emitters.mutation_operators import isoline_variation
+    from qdax.core.emitters.standard_emitters import MixingEmitter
+    from qdax.core.map_elites import MAPElites
+    from qdax.core.neuroevolution.networks.networks import MLP
+    from qdax.tasks.brax.v2.env_creators import (
+        make_policy_network_play_step_fn_brax,
+        scoring_function_brax_envs,
+    )
+    from qdax.utils.metrics import default_qd_metrics
+
+    batch, episode_length = 100, 100
+    env = environments.create(name, episode_length=episode_length)
+    policy = MLP(
+        layer_sizes=(64, 64, env.action_size),
+        kernel_init=jax.nn.initializers.lecun_uniform(),
+        final_activation=jnp.tanh,
+    )
+    scoring = functools.partial(
+        scoring_function_brax_envs,
+        episode_length=episode_length,
+        play_reset_fn=jax.jit(env.reset),
+        play_step_fn=make_policy_network_play_step_fn_brax(env, policy),
+        descriptor_extractor=environments.descriptor_extractor[name],
+    )
+    variation = functools.partial(isoline_variation, iso_sigma=0.005, line_sigma=0.05)
+    emitter = MixingEmitter(
+        mutation_fn=None, variation_fn=variation, variation_percentage=1.0, batch_size=batch
+    )
+    offset = environments.reward_offset[name] * episode_length
+    map_elites = MAPElites(scoring, emitter, functools.partial(default_qd_metrics, qd_offset=offset))
+    key, init_key, policy_key = jax.random.split(jax.random.PRNGKey(0), 3)
+    genotypes = jax.vmap(policy.init, in_axes=(0, None))(
+        jax.random.split(policy_key, batch), jnp.zeros((env.observation_size,))
+    )
+    centroids = jnp.asarray(np.load(tessellations)["centroids"])
+    repertoire, emitter_state, _ = map_elites.init(genotypes, centroids, init_key)
+    loop = jax.jit(lambda carry: jax.lax.scan(map_elites.scan_update, carry, (), length=chunk))
+    held = {"carry": (repertoire, emitter_state, key)}
+
+    def call() -> None:
+        held["carry"], metrics = loop(held["carry"])
+        jax.block_until_ready(metrics)
+
+    return call
 
 
 def serve(side: str, config: str, chunk: int, tessellations: Path, devices: str) -> None:
