@@ -300,7 +300,7 @@ def main() -> None:
                 children[config, side] = Child(command, tessellations.with_suffix(f".{side}.log"))
                 ready = readies[config, side] = children[config, side].read()
                 print(
-                    f"{config:<15}{side:<9}ready: JAX {ready['jax']}, {ready['compile_s']:.0f} s", flush=True
+                    f"{config:<20}{side:<9}ready: JAX {ready['jax']}, {ready['compile_s']:.0f} s", flush=True
                 )
         times: dict[tuple[str, str], list[float]] = {name: [] for name in children}
         for _ in range(arguments.rounds):
@@ -314,14 +314,14 @@ def main() -> None:
         f"{arguments.rounds} rounds taken in turns ({commit(RECORD)}; "
         f"qdframe on {arguments.devices} device(s))"
     )
-    print(f"{'config':<15}{'qdframe':>10}{'QDax 0.5.0':>12}{'ratio':>8}{'ratio range':>16}")
+    print(f"{'config':<20}{'qdframe':>10}{'QDax 0.5.0':>12}{'ratio':>8}{'ratio range':>16}")
     records = []
     for config in arguments.configs:
         ours, theirs = times[config, "qdframe"], times[config, "qdax"]
         ratios = [a / b for a, b in zip(ours, theirs, strict=True)]
         ratio = statistics.median(ours) / statistics.median(theirs)
         print(
-            f"{config:<15}{1e3 * statistics.median(ours):8.1f}ms{1e3 * statistics.median(theirs):10.1f}ms"
+            f"{config:<20}{1e3 * statistics.median(ours):8.1f}ms{1e3 * statistics.median(theirs):10.1f}ms"
             f"{ratio:8.2f}{min(ratios):8.2f}-{max(ratios):.2f}"
         )
         records.append(
