@@ -151,6 +151,28 @@ class Experiment(BaseModel):
         return self
 
     @model_validator(mode="after")
+    def _the_descriptor_reads_what_the_task_records(self) -> Experiment:
+        """A descriptor that reads an extra the task does not record: name the descriptors that fit."""
+        if "descriptor" in type(self.algorithm).unused or type(self.env).kind != "episodic":
+            return self
+        records = set(type(self.env).records)
+        missing = [extra for extra in self.descriptor.needs if extra not in records]
+        if not missing:
+            return self
+        fitting = [
+            name
+            for name, config in components("descriptors").items()
+            if "episodic" in config.tasks and set(config.model_construct().needs) <= records
+        ]
+        tasks = [name for name, config in components("envs").items() if set(missing) <= set(config.records)]
+        raise ValueError(
+            f"descriptor: {self.descriptor.name} reads the rollouts' {', '.join(map(repr, missing))}, which "
+            f"{self.env.name} does not record (it records: {', '.join(sorted(records)) or 'nothing'}); "
+            f"descriptors that fit {self.env.name}: {', '.join(fitting) or 'none'}; tasks that record "
+            f"{', '.join(map(repr, missing))}: {', '.join(tasks) or 'none'}"
+        )
+
+    @model_validator(mode="after")
     def _the_algorithm_accepts_it(self) -> Experiment:
         self.algorithm.check(self)
         return self

@@ -42,14 +42,13 @@ SPACELESS_ARCHIVE = {"name": "unstructured", "capacity": 16}
 """The archive of a descriptor whose space has no box (a learned latent), which CVT centroids need."""
 
 
-def builds_on_the_tiny_task(name: str, kind: str) -> bool:
-    """Whether the descriptor ``name`` builds on the tiny task of ``kind`` (some need a task's own extras)."""
-    experiment = experiment_with("descriptor", name, kind)
-    try:
-        experiment.descriptor.build(experiment.env.build(), key=jax.random.key(0))
-    except ValueError:
-        return False
-    return True
+def tasks_it_fits(name: str, kind: str) -> list[str]:
+    """The tasks of ``kind`` that record every extra the descriptor ``name`` reads, the tiny task first."""
+    needs = set(components("descriptors")[name].model_construct().needs)
+    tiny = BASES[kind]["env"]["name"]
+    tasks = components("envs").items()
+    fitting = [task for task, config in tasks if config.kind == kind and needs <= set(config.records)]
+    return sorted(fitting, key=lambda task: task != tiny)
 
 
 def cases() -> list:
@@ -65,7 +64,7 @@ def cases() -> list:
             kind = config.kind if group == "envs" else config.tasks[0]
             marks = []
             if (group == "envs" and "backend" in config.model_fields) or (
-                group == "descriptors" and not builds_on_the_tiny_task(name, kind)
+                group == "descriptors" and tasks_it_fits(name, kind)[:1] != [BASES[kind]["env"]["name"]]
             ):
                 marks.append(pytest.mark.brax)
             if group == "envs" and name in HEAVY_TASKS:
@@ -77,9 +76,14 @@ def cases() -> list:
 
 
 def experiment_with(field: str, name: str, kind: str) -> Experiment:
-    """The tiny experiment of ``kind`` with the component ``name`` as its ``field``, at smoke size."""
+    """The tiny experiment of ``kind`` with the component ``name`` as its ``field``, at smoke size.
+
+    A descriptor that reads an extra the tiny task does not record runs on the first task that does.
+    """
     raw = copy.deepcopy(BASES[kind])
     raw[field] = {"name": name}
+    if field == "descriptor" and (task := tasks_it_fits(name, kind)[0]) != raw["env"]["name"]:
+        raw["env"] = {"name": task, "episode_length": raw["env"]["episode_length"]}
     algorithm = components("algorithms")[raw.get("algorithm", {}).get("name", "map-elites")]
     for unused in algorithm.unused:
         raw.pop(unused, None)
@@ -89,21 +93,12 @@ def experiment_with(field: str, name: str, kind: str) -> Experiment:
 def partnered(field: str, name: str, kind: str) -> Experiment:
     """`experiment_with`, its other members changed where the component needs other partners.
 
-    A descriptor that does not build on the tiny task runs on the first task it
-    builds on; an archive that does not fit the tiny descriptor, with the first
-    descriptor it fits; a descriptor whose space has no box, with an unstructured archive.
+    An archive that does not fit the tiny descriptor runs with the first descriptor
+    it fits; a descriptor whose space has no box, with an unstructured archive.
     """
     experiment = experiment_with(field, name, kind)
     if "archive" in experiment.algorithm.unused:
         return experiment
-    if field == "descriptor" and not builds_on_the_tiny_task(name, kind):
-        for task, config in components("envs").items():
-            if config.kind != kind:
-                continue
-            trial = experiment.replace(env={"name": task, "episode_length": experiment.env.episode_length})
-            if builds(trial, "descriptor"):
-                experiment = trial
-                break
     if field == "archive" and not builds(experiment, "archive"):
         for descriptor, config in components("descriptors").items():
             if kind not in config.tasks:

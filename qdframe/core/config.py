@@ -48,6 +48,9 @@ class EnvConfig(ComponentConfig):
 
     group: ClassVar[str] = "envs"
     kind: ClassVar[TaskKind] = "episodic"
+    records: ClassVar[tuple[str, ...]] = ()
+    """The ``state.info`` extras its rollouts record (the built task's ``rollout_extras``), known
+    before it is built, so that validation refuses a descriptor that reads another."""
 
     @abc.abstractmethod
     def build(self) -> Task:
@@ -82,6 +85,11 @@ class DescriptorConfig(ComponentConfig):
     """Configures a behaviour descriptor; registered under ``qdframe.descriptors``."""
 
     group: ClassVar[str] = "descriptors"
+
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The rollout extras it reads (``"position"``, ``"feet"``); a task must record them all."""
+        return ()
 
     @abc.abstractmethod
     def build(self, env: Task, *, key: Key) -> Descriptor:

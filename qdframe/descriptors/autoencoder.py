@@ -223,6 +223,11 @@ class AutoencoderConfig(DescriptorConfig):
     restart: bool = Field(default=False, description="train from the initial weights every time")
     keep_opt_state: bool = Field(default=False, description="carry Adam's moments from one training on")
 
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The per-step position, where it is encoded."""
+        return () if self.inputs == "observations" else ("position",)
+
     def build(self, env: Env, *, key: Key) -> Autoencoder:
         """An untrained autoencoder sized for ``env``'s subsampled observations."""
         dims = min(self.observation_dims, env.observation_size)

@@ -39,6 +39,11 @@ class FootContactConfig(DescriptorConfig):
 
     name: Literal["foot-contact"] = "foot-contact"
 
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The feet's per-step contacts."""
+        return ("feet",)
+
     def build(self, env: Env, *, key: Key) -> FootContact:
         """The descriptor for the task's recorded feet, each in [0, 1]."""
         if "feet" not in env.rollout_extras:

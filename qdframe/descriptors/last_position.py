@@ -32,6 +32,11 @@ class LastPositionConfig(DescriptorConfig):
 
     name: Literal["last-position"] = "last-position"
 
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The per-step position."""
+        return ("position",)
+
     def build(self, env: Env, *, key: Key) -> LastPosition:
         """The descriptor bounded by the task's position bounds."""
         if "position" not in env.rollout_extras:

@@ -77,6 +77,7 @@ class AntMazeConfig(EnvConfig):
     """Ant-Maze: Brax pipeline, episode length (3000 in the paper), and whether the walls are there."""
 
     name: Literal["ant-maze"] = "ant-maze"
+    records: ClassVar[tuple[str, ...]] = ("position",)
     backend: Backend = "spring"
     episode_length: PositiveInt = 3000
     walls: bool = True

@@ -55,6 +55,7 @@ class AntTrapConfig(EnvConfig):
     """Ant-Trap: Brax pipeline, episode length (1000 in the paper), and whether the trap is there."""
 
     name: Literal["ant-trap"] = "ant-trap"
+    records: ClassVar[tuple[str, ...]] = ("position",)
     backend: Backend = "spring"
     episode_length: PositiveInt = 1000
     walls: bool = True

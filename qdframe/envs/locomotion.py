@@ -177,6 +177,7 @@ class AntUniConfig(LocomotionConfig):
     name: Literal["ant-uni"] = "ant-uni"
     robot: ClassVar[str] = "ant"
     omni: ClassVar[bool] = False
+    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 3.24
 
 
@@ -186,6 +187,7 @@ class AntOmniConfig(LocomotionConfig):
     name: Literal["ant-omni"] = "ant-omni"
     robot: ClassVar[str] = "ant"
     omni: ClassVar[bool] = True
+    records: ClassVar[tuple[str, ...]] = ("position",)
     reward_offset: ClassVar[float] = 3.0
 
 
@@ -195,6 +197,7 @@ class Walker2DUniConfig(LocomotionConfig):
     name: Literal["walker2d-uni"] = "walker2d-uni"
     robot: ClassVar[str] = "walker2d"
     omni: ClassVar[bool] = False
+    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 1.413
 
 
@@ -204,6 +207,7 @@ class HalfCheetahUniConfig(LocomotionConfig):
     name: Literal["halfcheetah-uni"] = "halfcheetah-uni"
     robot: ClassVar[str] = "halfcheetah"
     omni: ClassVar[bool] = False
+    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 9.231
 
 
@@ -213,6 +217,7 @@ class HopperUniConfig(LocomotionConfig):
     name: Literal["hopper-uni"] = "hopper-uni"
     robot: ClassVar[str] = "hopper"
     omni: ClassVar[bool] = False
+    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 0.9
 
 
@@ -222,6 +227,7 @@ class HumanoidUniConfig(LocomotionConfig):
     name: Literal["humanoid-uni"] = "humanoid-uni"
     robot: ClassVar[str] = "humanoid"
     omni: ClassVar[bool] = False
+    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 0.0
 
 
@@ -231,4 +237,5 @@ class HumanoidOmniConfig(LocomotionConfig):
     name: Literal["humanoid-omni"] = "humanoid-omni"
     robot: ClassVar[str] = "humanoid"
     omni: ClassVar[bool] = True
+    records: ClassVar[tuple[str, ...]] = ("position",)
     reward_offset: ClassVar[float] = 0.0

@@ -7,7 +7,7 @@ QDax task the paper used.
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple
+from typing import ClassVar, Literal, NamedTuple
 
 import equinox as eqx
 import jax
@@ -161,6 +161,7 @@ class PointMazeConfig(EnvConfig):
     """Point-Maze: episode length (200 in the paper)."""
 
     name: Literal["point-maze"] = "point-maze"
+    records: ClassVar[tuple[str, ...]] = ("position",)
     episode_length: PositiveInt = 200
 
     def build(self) -> PointMaze:

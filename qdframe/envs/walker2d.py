@@ -7,7 +7,7 @@ and the torso's position.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import equinox as eqx
 from brax.envs.base import PipelineEnv
@@ -55,6 +55,7 @@ class Walker2DConfig(EnvConfig):
     """
 
     name: Literal["walker2d"] = "walker2d"
+    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     backend: Backend = "generalized"
     episode_length: PositiveInt = 1000
 

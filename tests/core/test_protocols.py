@@ -50,8 +50,10 @@ def test_archives_implement_the_protocol(name):
 
 @pytest.mark.parametrize("name", EPISODIC)
 def test_envs_implement_the_protocol(name):
-    env = lookup("envs", name)().build()
+    config = lookup("envs", name)
+    env = config().build()
     assert isinstance(env, Env)
+    assert env.rollout_extras == config.records  # what validation reads before the task is built
     assert len(env.facts.position_bounds[0]) == len(env.facts.position_bounds[1]) == 2
     assert "position" in env.rollout_extras
     declared = ((env.observation_bounds, env.observation_size), (env.action_bounds, env.action_size))

@@ -88,6 +88,19 @@ def test_an_incompatible_combination_fails_at_build_naming_the_field():
         experiment.build()
 
 
+def test_a_descriptor_reading_what_the_task_does_not_record_is_refused_at_validation():
+    """Feet contacts on Point-Maze: the error names the descriptors that fit and the tasks with feet."""
+    with pytest.raises(ValidationError) as refused:
+        Experiment.model_validate({"env": {"name": "point-maze"}, "descriptor": {"name": "foot-contact"}})
+    message = str(refused.value)
+    assert "descriptor: foot-contact reads the rollouts' 'feet', which point-maze does not record" in message
+    fitting = message.split("descriptors that fit point-maze: ")[1].split(";")[0].split(", ")
+    assert {"last-position", "occupancy"} <= set(fitting) and "foot-contact" not in fitting
+    recording = message.split("tasks that record 'feet': ")[1].split(" [")[0].split(", ")
+    assert {"walker2d", "walker2d-uni", "ant-uni"} <= set(recording) and "ant-omni" not in recording
+    Experiment.model_validate({"env": {"name": "walker2d-uni"}, "descriptor": {"name": "foot-contact"}})
+
+
 def test_configs_round_trip_through_json(tmp_path):
     experiment = Experiment.model_validate({"descriptor": {"name": "snapshots", "n": 4}, "seed": 3})
     path = tmp_path / "config.json"

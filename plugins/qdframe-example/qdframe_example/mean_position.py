@@ -44,6 +44,11 @@ class MeanPositionConfig(DescriptorConfig):
 
     name: Literal["mean-position"] = "mean-position"
 
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The per-step position, which validation checks the task records."""
+        return ("position",)
+
     def build(self, env: Env, *, key: Key) -> MeanPosition:
         if "position" not in env.rollout_extras:
             raise ValueError(f"task {type(env).__name__} records no 'position' for mean-position")
