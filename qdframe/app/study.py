@@ -272,13 +272,16 @@ def run_study(
     """Run (this shard of) the study, skipping finished runs and resuming checkpointed ones.
 
     Returns the groups of this shard (of ``methods`` only, if given). A run is
-    finished when its directory or its record says so. Seeds of a group that
+    finished when its directory or its record says so; a finished run without a
+    record is recorded first. Seeds of a group that
     have checkpoints resume together; seeds with neither results nor checkpoints
     start over; ``parallel`` caps how many seeds run as one program, and each
     such program's runs are recorded as soon as it ends.
     """
     groups = shard(select(plan(spec), methods or []), *part)
     reconcile(spec.output_dir, groups, spec.records)
+    for group in groups:
+        _write_records(spec, group, [seed for seed in group.seeds if _unrecorded(spec, group, seed)])
     total = sum(len(group.seeds) for group in groups)
     todo = [(group, [s for s in group.seeds if not _done(spec, group, s)]) for group in groups]
     bar = tqdm(total=total, initial=total - sum(len(s) for _, s in todo), disable=not progress, unit="run")
@@ -309,6 +312,14 @@ def _done(spec: StudySpec, group: Group, seed: int) -> bool:
     if spec.records is not None:
         places.append(spec.records / group.run_key(seed))
     return any(finished(place, group.experiment) for place in places)
+
+
+def _unrecorded(spec: StudySpec, group: Group, seed: int) -> bool:
+    """Whether the run of ``seed`` finished in its directory but has no record (its program stopped
+    after the run ended and before recording it, as a killed or crashed study can)."""
+    if spec.records is None or not finished(group.directory / f"seed{seed}", group.experiment):
+        return False
+    return not finished(spec.records / group.run_key(seed), group.experiment)
 
 
 def _write_records(spec: StudySpec, group: Group, seeds: list[int]) -> None:

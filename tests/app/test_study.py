@@ -270,6 +270,10 @@ def test_a_fresh_clone_goes_on_from_the_committed_records_and_refuses_records_of
     recorded = sorted(p.parent.relative_to(records).as_posix() for p in records.rglob(RECORD_FILE))
     assert recorded == ["point-maze/custom/seed0", "point-maze/custom/seed1", "point-maze/random/seed0"]
     before = {(run.method, run.seed): run.best_fitness for run in discover([tmp_path / "study"])}
+    # A study stopped between a run's end and its record records it when it goes on, running nothing.
+    shutil.rmtree(records / "point-maze/random/seed0")
+    run_study(study, progress=False)
+    assert (records / "point-maze/random/seed0" / RECORD_FILE).is_file()
     # A fresh clone: the records are there, the run directories are not. Nothing runs again.
     shutil.rmtree(tmp_path / "study")
     run_study(study, progress=False)
