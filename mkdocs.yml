@@ -75,6 +75,8 @@ nav:
       - "DCRL-ME against PGA-ME": results/dcrl-pointmaze.md
       - "Report: DCRL-ME against PGA-ME": results/dcrl-pointmaze/report.md
       - "Beside pyribs and QDax: CMA-ME and CMA-MAE": results/cma-sphere.md
+      - "Occupancy on QDax's Brax suite (CPU sizes)": results/qdax-suite-cpu.md
+      - "Report: QDax's Brax suite (CPU sizes)": results/qdax-suite-cpu/report.md
       - "Speed beside QDax 0.5.0": results/speed.md
   - Benchmarks:
       - benchmarks/index.md

@@ -14,7 +14,8 @@ the last change of issue 40 that moves results: `MAPElites.init` and `start` dra
 keys by name (`_initial_keys`), no longer six keys of which one went unused, so every
 preset that runs the MAP-Elites loop moved and only `pointmaze-ppo` kept its print.
 Before it, the refactor of issue 40 had moved only the two DCRL presets (their emitter
-state keeps the planned parents' rows, no longer their indices).
+state keeps the planned parents' rows, no longer their indices). The three QD-suite presets
+were added when they were (issue 41).
 
 ``--compare`` exits 1 and names the presets whose fingerprint moved.
 """
