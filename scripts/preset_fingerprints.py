@@ -17,7 +17,10 @@ Before it, the refactor of issue 40 had moved only the two DCRL presets (their e
 state keeps the planned parents' rows, no longer their indices). The three QD-suite presets
 were added when they were (issue 41).
 
-``--compare`` exits 1 and names the presets whose fingerprint moved.
+``--compare`` exits 1 and names the presets whose fingerprint moved; without names it
+fingerprints the record's presets. All presets in one process ran out of memory here (LLVM
+could not allocate after 9 minutes, a dozen ant presets compiled), so the record leaves out
+the physics presets but the smoke ones.
 """
 
 from __future__ import annotations
@@ -58,9 +61,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, help="write the fingerprints here as JSON")
     parser.add_argument("--compare", type=Path, help="compare against fingerprints written before")
-    parser.add_argument("presets", nargs="*", help="presets to fingerprint (default: all)")
+    parser.add_argument(
+        "presets", nargs="*", help="presets to fingerprint (default: those of --compare's record, else all)"
+    )
     arguments = parser.parse_args()
-    names = arguments.presets or preset_names()
+    recorded = list(json.loads(arguments.compare.read_text())) if arguments.compare else []
+    names = arguments.presets or recorded or preset_names()
     prints = {}
     for name in names:
         begin = time.perf_counter()
