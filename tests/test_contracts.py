@@ -101,7 +101,7 @@ def partnered(field: str, name: str, kind: str) -> Experiment:
         return experiment
     if field == "archive" and not builds(experiment, "archive"):
         for descriptor, config in components("descriptors").items():
-            if kind not in config.tasks:
+            if kind not in config.tasks or experiment.env.name not in tasks_it_fits(descriptor, kind):
                 continue
             trial = experiment.replace(descriptor={"name": descriptor})
             if builds(trial, "archive"):

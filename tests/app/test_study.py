@@ -153,6 +153,8 @@ def test_the_shipped_studies_plan_without_error():
         "paper",
         "pointmaze-authors",
         "pointmaze-cpu",
+        "qdax-suite-cpu",
+        "qdax-suite",
     ]
     emd = {group.method: group.experiment for group in plan(StudySpec.from_file(studies["emd-pointmaze"]))}
     assert emd["earth-movers"].differs_from(json.loads(emd["euclidean"].model_dump_json())) == [
