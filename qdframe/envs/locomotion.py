@@ -150,6 +150,12 @@ class LocomotionConfig(EnvConfig):
     episode_length: PositiveInt = 1000
     fixed_start: bool = False
 
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs: object) -> None:
+        """A task's ``records`` follow from its kind: an omni task records no feet."""
+        super().__pydantic_init_subclass__(**kwargs)
+        cls.records = ("position",) if cls.omni else ("position", "feet")
+
     def build(self) -> LocomotionTask:
         """The task on Brax's robot, recording the feet's contacts where it is a uni task."""
         robot = ROBOTS[self.robot]
@@ -177,7 +183,6 @@ class AntUniConfig(LocomotionConfig):
     name: Literal["ant-uni"] = "ant-uni"
     robot: ClassVar[str] = "ant"
     omni: ClassVar[bool] = False
-    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 3.24
 
 
@@ -187,7 +192,6 @@ class AntOmniConfig(LocomotionConfig):
     name: Literal["ant-omni"] = "ant-omni"
     robot: ClassVar[str] = "ant"
     omni: ClassVar[bool] = True
-    records: ClassVar[tuple[str, ...]] = ("position",)
     reward_offset: ClassVar[float] = 3.0
 
 
@@ -197,7 +201,6 @@ class Walker2DUniConfig(LocomotionConfig):
     name: Literal["walker2d-uni"] = "walker2d-uni"
     robot: ClassVar[str] = "walker2d"
     omni: ClassVar[bool] = False
-    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 1.413
 
 
@@ -207,7 +210,6 @@ class HalfCheetahUniConfig(LocomotionConfig):
     name: Literal["halfcheetah-uni"] = "halfcheetah-uni"
     robot: ClassVar[str] = "halfcheetah"
     omni: ClassVar[bool] = False
-    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 9.231
 
 
@@ -217,7 +219,6 @@ class HopperUniConfig(LocomotionConfig):
     name: Literal["hopper-uni"] = "hopper-uni"
     robot: ClassVar[str] = "hopper"
     omni: ClassVar[bool] = False
-    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 0.9
 
 
@@ -227,7 +228,6 @@ class HumanoidUniConfig(LocomotionConfig):
     name: Literal["humanoid-uni"] = "humanoid-uni"
     robot: ClassVar[str] = "humanoid"
     omni: ClassVar[bool] = False
-    records: ClassVar[tuple[str, ...]] = ("position", "feet")
     reward_offset: ClassVar[float] = 0.0
 
 
@@ -237,5 +237,4 @@ class HumanoidOmniConfig(LocomotionConfig):
     name: Literal["humanoid-omni"] = "humanoid-omni"
     robot: ClassVar[str] = "humanoid"
     omni: ClassVar[bool] = True
-    records: ClassVar[tuple[str, ...]] = ("position",)
     reward_offset: ClassVar[float] = 0.0
