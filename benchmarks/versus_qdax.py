@@ -183,18 +183,7 @@ def qdax_side(config: str, chunk: int, tessellations: Path, devices: str) -> tup
         )
     offset = environments.reward_offset["pointmaze"] * episode_length
     map_elites = MAPElites(scoring, emitter, functools.partial(default_qd_metrics, qd_offset=offset))
-    key, init_key, policy_key = jax.random.split(jax.random.PRNGKey(0), 3)
-    genotypes = jax.vmap(policy.init, in_axes=(0, None))(
-        jax.random.split(policy_key, batch), jnp.zeros((env.observation_size,))
-    )
-    repertoire, emitter_state, _ = map_elites.init(genotypes, jnp.asarray(arrays["centroids"]), init_key)
-    loop = jax.jit(lambda carry: jax.lax.scan(map_elites.scan_update, carry, (), length=chunk))
-    held = {"carry": (repertoire, emitter_state, key)}
-
-    def call() -> None:
-        held["carry"], metrics = loop(held["carry"])
-        jax.block_until_ready(metrics)
-
+    call = qdax_loop(map_elites, policy, batch, env.observation_size, arrays["centroids"], chunk)
     return call, jax.__version__
 
 
@@ -236,12 +225,23 @@ def qdax_suite_side(name: str, chunk: int, tessellations: Path) -> Callable[[], 
     )
     offset = environments.reward_offset[name] * episode_length
     map_elites = MAPElites(scoring, emitter, functools.partial(default_qd_metrics, qd_offset=offset))
+    centroids = np.load(tessellations)["centroids"]
+    return qdax_loop(map_elites, policy, batch, env.observation_size, centroids, chunk)
+
+
+def qdax_loop(
+    map_elites, policy, batch: int, observation_size: int, centroids, chunk: int
+) -> Callable[[], None]:
+    """QDax's ``map_elites`` from ``batch`` policies drawn from key 0, compiled as ``chunk``
+    generations per call; each call runs one chunk and waits for it."""
+    import jax
+    import jax.numpy as jnp
+
     key, init_key, policy_key = jax.random.split(jax.random.PRNGKey(0), 3)
     genotypes = jax.vmap(policy.init, in_axes=(0, None))(
-        jax.random.split(policy_key, batch), jnp.zeros((env.observation_size,))
+        jax.random.split(policy_key, batch), jnp.zeros((observation_size,))
     )
-    centroids = jnp.asarray(np.load(tessellations)["centroids"])
-    repertoire, emitter_state, _ = map_elites.init(genotypes, centroids, init_key)
+    repertoire, emitter_state, _ = map_elites.init(genotypes, jnp.asarray(centroids), init_key)
     loop = jax.jit(lambda carry: jax.lax.scan(map_elites.scan_update, carry, (), length=chunk))
     held = {"carry": (repertoire, emitter_state, key)}
 
