@@ -17,6 +17,7 @@ import numpy as np
 from jaxtyping import PyTree
 from pydantic import BaseModel, ConfigDict
 
+from .optional import Extra
 from .protocols import Archive, Descriptor, Emitter, Logger, Scorer, Task
 from .spaces import AbstractSpace
 from .types import Genotypes, Key
@@ -35,11 +36,13 @@ class ComponentConfig(BaseModel):
 
     ``tasks`` says which kinds of task it works with: an experiment that pairs it
     with another kind is refused at validation, naming the components that fit.
+    ``extra`` is the optional extra whose package ``build`` imports (``None``: none).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     group: ClassVar[str]
     tasks: ClassVar[tuple[TaskKind, ...]] = ("episodic",)
+    extra: ClassVar[Extra | None] = None
     name: str
 
 

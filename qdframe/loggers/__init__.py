@@ -4,7 +4,7 @@
 writes an output directory; ``tensorboard`` and ``wandb`` need optional packages.
 """
 
-from ._base import MissingPackageError
+from ..core.optional import MissingPackageError
 from .csv import CSVLogger, CSVLoggerConfig
 from .tensorboard import TensorBoardLogger, TensorBoardLoggerConfig
 from .wandb import WandbLogger, WandbLoggerConfig

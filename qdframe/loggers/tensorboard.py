@@ -5,14 +5,19 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 from ..core.config import LoggerConfig
+from ..core.optional import Extra
 from ..core.types import MetricRows
-from ._base import import_optional, scalar_rows
+from ._base import scalar_rows
 
 if TYPE_CHECKING:
     from ..experiment import Experiment
+
+
+TENSORBOARD = Extra("tensorboard", "tensorboardX")
+"""The extra that installs its package."""
 
 
 class TensorBoardLogger:
@@ -51,8 +56,9 @@ class TensorBoardLoggerConfig(LoggerConfig):
     """TensorBoard scalars in ``output_dir/tensorboard`` (needs ``qdframe[tensorboard]``)."""
 
     name: Literal["tensorboard"] = "tensorboard"
+    extra: ClassVar[Extra | None] = TENSORBOARD
 
     def build(self, experiment: Experiment, output_dir: Path) -> TensorBoardLogger:
         """The logger of ``output_dir/tensorboard``; fails here if tensorboardX is not installed."""
-        tensorboard_x = import_optional("tensorboardX", "tensorboard")
+        tensorboard_x = TENSORBOARD.load("the tensorboard logger")
         return TensorBoardLogger(tensorboard_x.SummaryWriter, output_dir / "tensorboard")

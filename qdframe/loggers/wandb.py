@@ -6,16 +6,21 @@ import hashlib
 import json
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 from pydantic import Field
 
 from ..core.config import LoggerConfig
+from ..core.optional import Extra
 from ..core.types import MetricRows
-from ._base import import_optional, scalar_rows
+from ._base import scalar_rows
 
 if TYPE_CHECKING:
     from ..experiment import Experiment
+
+
+WANDB = Extra("wandb", "wandb")
+"""The extra that installs its package."""
 
 
 def run_id(output_dir: Path) -> str:
@@ -53,12 +58,13 @@ class WandbLoggerConfig(LoggerConfig):
     """A Weights & Biases run per output directory, resumed with it (needs ``qdframe[wandb]``)."""
 
     name: Literal["wandb"] = "wandb"
+    extra: ClassVar[Extra | None] = WANDB
     project: str = Field(default="qdframe", description="the W&B project")
     run_name: str | None = Field(default=None, description="the run's name in W&B; null: its output_dir")
 
     def build(self, experiment: Experiment, output_dir: Path) -> WandbLogger:
         """The logger of the W&B run of ``output_dir``; fails here if wandb is not installed."""
-        wandb = import_optional("wandb", "wandb")
+        wandb = WANDB.load("the wandb logger")
         init = {
             "project": self.project,
             "name": self.run_name if self.run_name is not None else str(output_dir),

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -225,6 +226,15 @@ def test_list_prints_every_component_by_protocol(capsys):
         "wandb",
     ):
         assert line in out
+
+
+def test_list_names_the_install_of_a_component_whose_extra_is_missing(capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco_playground", None)
+    assert main(["list"]) == 0
+    playground = next(
+        line for line in capsys.readouterr().out.splitlines() if line.split()[:1] == ["playground"]
+    )
+    assert playground.endswith("[not installed: pip install 'qdframe[playground]']")
 
 
 def test_invalid_override_exits_with_the_fields_path(capsys, tmp_path):

@@ -16,12 +16,14 @@ def add_arguments(command: argparse.ArgumentParser) -> None:
 
 
 def handle(arguments: argparse.Namespace) -> int:
-    """Every registered component by protocol, then the presets."""
+    """Every registered component by protocol (noting a missing optional extra), then the presets."""
     for group in GROUPS:
         print(f"{group}:")
         for name, config in components(group).items():
             summary = (config.__doc__ or "").strip().splitlines()
-            print(f"  {name:<16} {summary[0] if summary else ''}")
+            missing = config.extra is not None and not config.extra.installed()
+            note = f" [not installed: {config.extra.install}]" if missing else ""
+            print(f"  {name:<16} {summary[0] if summary else ''}{note}")
     print("presets:")
     for name in preset_names():
         print(f"  {name}")
