@@ -13,7 +13,7 @@ WORKERS ?= 2
 PYTEST := $(BIN)/python -m pytest -n $(WORKERS) --dist loadfile
 LINTED := qdframe tests benchmarks plugins scripts
 
-.PHONY: run test test-fast test-all docs docs-shots bench check-lock lock clean
+.PHONY: run test test-fast test-all test-extras docs docs-shots bench check-lock lock clean
 
 $(BIN)/qdframe: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,21 @@ test-fast: $(BIN)/qdframe
 
 test-all: $(BIN)/qdframe
 	$(PYTEST) -m "" $(ARGS)
+
+# The tests of the optional extras' components (marked `extra`; skipped in .venv, which has no
+# extras), in a venv of their own: the lock plus the extras' pinned packages. MuJoCo Playground
+# brings MuJoCo Warp (400 MB), which is why it is not part of dev.
+EXTRAS := .venv-extras
+EXTRAS_LOCK := constraints-extras.txt
+
+$(EXTRAS)/bin/qdframe: pyproject.toml $(LOCK) $(EXTRAS_LOCK)
+	$(PYTHON) -m venv $(EXTRAS)
+	$(EXTRAS)/bin/python -m pip install --quiet -c $(LOCK) -c $(EXTRAS_LOCK) --upgrade pip
+	$(EXTRAS)/bin/python -m pip install --quiet -c $(LOCK) -c $(EXTRAS_LOCK) -e ".[dev,playground]"
+	touch $@
+
+test-extras: $(EXTRAS)/bin/qdframe
+	$(EXTRAS)/bin/python -m pytest -n $(WORKERS) --dist loadfile -m extra --durations=10 $(ARGS)
 
 docs: $(BIN)/qdframe
 	$(BIN)/mkdocs build --strict
@@ -65,4 +80,4 @@ lock:
 	rm -rf .venv-lock
 
 clean:
-	rm -rf $(VENV) .venv-lock site docs-shots runs
+	rm -rf $(VENV) $(EXTRAS) .venv-lock site docs-shots runs

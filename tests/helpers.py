@@ -5,8 +5,10 @@ from collections.abc import Iterator
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from qdframe.archives import CVTArchive, CVTArchiveConfig, UnstructuredArchive, UnstructuredArchiveConfig
+from qdframe.core.config import ComponentConfig
 from qdframe.core.spaces import Box
 from qdframe.core.types import Evaluation, Rollout, policy_keys
 from qdframe.descriptors.occupancy import Occupancy, OccupancyConfig
@@ -107,3 +109,12 @@ def occupancy(bins, bounds, **options) -> Occupancy:
     """An `Occupancy` descriptor over ``bins`` with the ``occupancy`` config's defaults but ``options``."""
     fields = ("parts", "squash", "chunk_size", "search", "recall_target", "discount")
     return Occupancy(bins, bounds, **defaults(OccupancyConfig, *fields, **options))
+
+
+def extra_marks(config: type[ComponentConfig]) -> list[pytest.MarkDecorator]:
+    """A test of ``config``'s component: unmarked, or, for a component of an optional extra, marked
+    ``extra`` and skipped where the extra is not installed (``make test-extras`` installs them)."""
+    if config.extra is None:
+        return []
+    missing = not config.extra.installed()
+    return [pytest.mark.extra, pytest.mark.skipif(missing, reason=f"needs {config.extra.install}")]

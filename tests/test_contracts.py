@@ -23,6 +23,7 @@ from qdframe.core.protocols import Archive, BlackBox, Descriptor, Emitter, Env, 
 from qdframe.core.registry import components
 from qdframe.engine.map_elites import run_compiled
 
+from helpers import extra_marks
 from tiny import HEAVY_TASKS, TINY, TINY_BLACK_BOX
 
 FIELDS = {
@@ -63,7 +64,7 @@ def cases() -> list:
         for name, config in components(group).items():
             kind = config.kind if group == "envs" else config.tasks[0]
             marks = []
-            if (group == "envs" and "backend" in config.model_fields) or (
+            if (group == "envs" and ("backend" in config.model_fields or config.extra is not None)) or (
                 group == "descriptors" and tasks_it_fits(name, kind)[:1] != [BASES[kind]["env"]["name"]]
             ):
                 marks.append(pytest.mark.brax)
@@ -71,6 +72,7 @@ def cases() -> list:
                 marks.append(pytest.mark.heavy)
             if group == "algorithms" and not config.keeps_archive:
                 marks.append(pytest.mark.slow)
+            marks += extra_marks(config)
             found.append(pytest.param(field, name, kind, id=f"{group}-{name}", marks=marks))
     return found
 

@@ -30,7 +30,7 @@ from ..core.types import Bounds, Key, Rollout
 
 @contextlib.contextmanager
 def brax_numerics() -> Iterator[None]:
-    """JAX's default promotion rules, which Brax's own code relies on (qdframe's tests make them strict)."""
+    """JAX's default promotion rules, which Brax's and Playground's code rely on (tests make them strict)."""
     with jax.numpy_dtype_promotion("standard"), jax.numpy_rank_promotion("allow"):
         yield
 

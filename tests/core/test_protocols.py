@@ -12,7 +12,7 @@ from qdframe.core.registry import RegistryError, components, lookup
 from qdframe.core.spaces import AbstractSpace
 from qdframe.core.types import Rollout
 
-from helpers import ARENA, occupancy
+from helpers import ARENA, extra_marks, occupancy
 from tiny import HEAVY_TASKS
 
 KEY = jax.random.key(0)
@@ -48,7 +48,9 @@ def test_archives_implement_the_protocol(name):
     assert not archive.filled.any()
 
 
-@pytest.mark.parametrize("name", EPISODIC)
+@pytest.mark.parametrize(
+    "name", [pytest.param(name, marks=extra_marks(lookup("envs", name))) for name in EPISODIC]
+)
 def test_envs_implement_the_protocol(name):
     config = lookup("envs", name)
     env = config().build()
@@ -77,7 +79,14 @@ def test_black_box_tasks_implement_their_protocol_and_nothing_of_an_env(name):
 
 
 PHYSICS = [
-    pytest.param(name, marks=[pytest.mark.brax, *([pytest.mark.heavy] if name in HEAVY_TASKS else [])])
+    pytest.param(
+        name,
+        marks=[
+            pytest.mark.brax,
+            *([pytest.mark.heavy] if name in HEAVY_TASKS else []),
+            *extra_marks(lookup("envs", name)),
+        ],
+    )
     for name in EPISODIC
     if name != "point-maze"
 ]
