@@ -118,3 +118,8 @@ def extra_marks(config: type[ComponentConfig]) -> list[pytest.MarkDecorator]:
         return []
     missing = not config.extra.installed()
     return [pytest.mark.extra, pytest.mark.skipif(missing, reason=f"needs {config.extra.install}")]
+
+
+def rows_of(table) -> tuple[tuple, ...]:
+    """A report table's rows (a DataFrame's), as tuples of its cells."""
+    return tuple(table.itertuples(index=False, name=None))

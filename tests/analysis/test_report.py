@@ -22,11 +22,14 @@ from qdframe.analysis.report import (
     paper_method,
     runs_table,
     solved_table,
+    texts,
     unfinished,
     versus_table,
     write_report,
 )
 from qdframe.app.cli import main
+
+from helpers import rows_of
 
 QD_COLUMNS = ("generation", "max_fitness", "mean_fitness", "qd_score", "coverage", "rejected", "seconds")
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -140,21 +143,21 @@ def test_two_runs_of_one_method_task_and_seed_are_refused_naming_both(tmp_path):
 
 def test_tables_count_solved_runs_take_the_best_and_average_the_last_rows(study):
     solved = solved_table(study)
-    assert solved.columns == ("method", "point-maze")
-    assert dict(solved.rows) == {
+    assert tuple(solved.columns) == ("method", "point-maze")
+    assert dict(rows_of(solved)) == {
         "pointmaze-occupancy": "2/2",
         "pointmaze-custom": "1/2",
         "pointmaze-ppo": "0/2",
         "pointmaze-variant": "0/2",
     }
-    assert dict(best_table(study).rows) == {
+    assert dict(rows_of(best_table(study))) == {
         "pointmaze-occupancy": -20.0,
         "pointmaze-custom": -25.0,
         "pointmaze-ppo": -105.0,
         "pointmaze-variant": -45.0,
     }
     figures = key_figures_table(study)
-    assert figures.columns == (
+    assert tuple(figures.columns) == (
         "task",
         "method",
         "runs",
@@ -164,13 +167,14 @@ def test_tables_count_solved_runs_take_the_best_and_average_the_last_rows(study)
         "mean score",
         "coverage (%)",
     )
-    rows = {row[1]: row[2:] for row in figures.rows}
+    rows = {row[1]: row[2:] for row in rows_of(figures)}
     assert rows["pointmaze-occupancy"] == pytest.approx((2, -24.0, (8 / 4 + 12 / 4) / 2, 200.0, -160.0, 15.0))
     assert rows["pointmaze-custom"] == pytest.approx((2, -32.5, 1.25, 800.0, -130.0, 80.0))
     runs, top, per_generation, *archive = rows["pointmaze-ppo"]
     assert (runs, top, per_generation) == (2, pytest.approx(-107.5), pytest.approx((3 / 1.5 + 6 / 1.5) / 2))
     assert all(np.isnan(value) for value in archive)
-    assert figures.texts()[[row[1] for row in figures.rows].index("pointmaze-ppo")][-3:] == ["n/a"] * 3
+    shown = texts(figures).set_index("method")
+    assert shown.loc["pointmaze-ppo"].tolist()[-3:] == ["n/a"] * 3
 
 
 def test_mann_whitney_is_scipys_on_the_runs_best_fitness(study):
@@ -218,7 +222,7 @@ def test_report_writes_markdown_csv_latex_and_pngs(study, tmp_path):
     key = read_csv(tmp_path / "report" / "tables" / "key_figures.csv")
     ppo = next(row for row in key if row[1] == "pointmaze-ppo")
     assert ppo[-3:] == ["n/a"] * 3 and float(ppo[3]) == -107.5
-    assert "| pointmaze-occupancy | 2/2 |" in text
+    assert re.search(r"\| pointmaze-occupancy +\| 2/2 +\|", text)
     for figure in ("best_fitness_point-maze.png", "mann_whitney.png", "scaled_best.png"):
         assert (tmp_path / "report" / "figures" / figure).read_bytes().startswith(PNG)
         assert f"(figures/{figure})" in text
@@ -247,16 +251,16 @@ def test_the_paper_beside_each_table_with_the_difference(study):
         and paper_method([occupancy, custom]) is None
     )
     solved = solved_table(study, paper)
-    assert solved.columns == ("method", "point-maze", "point-maze (paper)", "point-maze (diff, pp)")
-    rows = {row[0]: row[1:] for row in solved.rows}
+    assert tuple(solved.columns) == ("method", "point-maze", "point-maze (paper)", "point-maze (diff, pp)")
+    rows = {row[0]: row[1:] for row in rows_of(solved)}
     assert rows["pointmaze-custom"] == ("1/2", "10/10", pytest.approx(-50.0))
     assert rows["pointmaze-ppo"] == ("0/2", "0/10", pytest.approx(0.0))
     assert rows["pointmaze-variant"] == ("0/2", "", "")
-    best = {row[0]: row[1:] for row in best_table(study, paper).rows}
+    best = {row[0]: row[1:] for row in rows_of(best_table(study, paper))}
     assert best["pointmaze-occupancy"] == (-20.0, -22.9, pytest.approx(2.9))
     assert best["pointmaze-ppo"] == (-105.0, -66.5, pytest.approx(-38.5))
     figures = key_figures_table(study, paper)
-    assert figures.columns[:7] == (
+    assert tuple(figures.columns[:7]) == (
         "task",
         "method",
         "runs",
@@ -265,7 +269,7 @@ def test_the_paper_beside_each_table_with_the_difference(study):
         "top score (paper)",
         "top score (diff)",
     )
-    rows = {row[1]: row for row in figures.rows}
+    rows = {row[1]: row for row in rows_of(figures)}
     occupancy = rows["pointmaze-occupancy"]
     assert occupancy[3] == "CVT-ME, Occupancy"
     assert occupancy[4:7] == (-24.0, -23.8, pytest.approx(-0.2))
@@ -296,7 +300,7 @@ def test_a_run_of_several_rollouts_per_policy_counts_each_generation_s_episodes_
 
 def test_runs_record_their_first_solved_generation_and_coverage(study):
     table = runs_table(study)
-    rows = {(row[0], row[2]): dict(zip(table.columns, row, strict=True)) for row in table.rows}
+    rows = {(row[0], row[2]): dict(zip(table.columns, row, strict=True)) for row in rows_of(table)}
     assert rows["pointmaze-occupancy", 0]["first solved"] == 3.0  # best -20 from generation 3 on
     assert rows["pointmaze-occupancy", 1]["first solved"] == 4.0
     assert np.isnan(rows["pointmaze-custom", 1]["first solved"])  # never reached -30
@@ -306,7 +310,7 @@ def test_runs_record_their_first_solved_generation_and_coverage(study):
 def test_versus_sets_each_method_beside_its_baseline_method_with_their_test(root, study, tmp_path):
     baseline = Study.of(discover([root / "study"]))
     table = versus_table(study, baseline, [("pointmaze-occupancy", "pointmaze-custom")])
-    [row] = table.rows
+    [row] = rows_of(table)
     cells = dict(zip(table.columns, row, strict=True))
     assert (cells["method"], cells["baseline method"]) == ("pointmaze-occupancy", "pointmaze-custom")
     assert (cells["solved"], cells["solved (baseline)"]) == ("2/2", "1/2")
@@ -316,7 +320,7 @@ def test_versus_sets_each_method_beside_its_baseline_method_with_their_test(root
     expected = mannwhitneyu([-20, -28], [-25, -40], alternative="two-sided")
     assert (cells["U"], cells["p"]) == (pytest.approx(expected.statistic), pytest.approx(expected.pvalue))
     # a pair whose baseline method has no runs gives no row
-    assert versus_table(study, baseline, [("pointmaze-occupancy", "pointmaze-ppo")]).rows == ()
+    assert rows_of(versus_table(study, baseline, [("pointmaze-occupancy", "pointmaze-ppo")])) == ()
     out = tmp_path / "versus"
     arguments = ["report", str(root / "study"), "--out", str(out), "--versus", str(root / "study")]
     assert main([*arguments, "--pair", "pointmaze-variant=pointmaze-custom"]) == 0

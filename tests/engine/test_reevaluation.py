@@ -12,6 +12,8 @@ from qdframe.app.cli import main
 from qdframe.engine.map_elites import run_compiled
 from qdframe.engine.reevaluation import REEVALUATION_FILE, reevaluate
 
+from helpers import rows_of
+
 
 def experiment(**scorer) -> Experiment:
     return Experiment.model_validate(
@@ -80,7 +82,7 @@ def test_the_command_writes_corrected_metrics_once_and_the_report_sets_them_besi
     assert "done before" in capsys.readouterr().out
     [table_run] = discover([tmp_path / "runs"])
     table = corrected_table(Study.of([table_run]))
-    [row] = table.rows
+    [row] = rows_of(table)
     values = dict(zip(table.columns, row, strict=True))
     assert values["QD score (corrected)"] == pytest.approx(record["qd_score"])
     assert values["coverage % (corrected)"] == pytest.approx(100 * record["coverage"])

@@ -1,8 +1,8 @@
 """Reports over finished runs: the paper's tables, significance tests and figures, nothing rerun.
 
 `discover` finds the finished runs under some directories and a `Study` groups them
-(`records`); `write_report` writes the tables (`tables`, as Markdown, CSV and LaTeX by
-`rendering`) and the PNG figures (`figures`) with ``report.md``, and with ``paper=True``
+(`records`); `write_report` writes the tables (`tables`: DataFrames, as Markdown, CSV and
+LaTeX by `rendering`) and the PNG figures (`figures`) with ``report.md``, and with ``paper=True``
 the paper's numbers (`paper`) and the difference beside tables 1, 2 and 3.
 """
 
@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+
+import pandas as pd
 
 from .figures import BUDGET_AXIS, on_common_grid, scaled_best, write_figures
 from .paper import (
@@ -36,10 +38,9 @@ from .records import (
     read_run,
     unfinished,
 )
-from .rendering import LATEX_ESCAPES, LATEX_SPECIAL, latex, markdown, write_table
+from .rendering import cell_text, latex, markdown, numeric, texts, write_table
 from .tables import (
     Cell,
-    Table,
     best_table,
     corrected_qd_score,
     corrected_table,
@@ -47,6 +48,7 @@ from .tables import (
     key_figures_table,
     mann_whitney,
     mann_whitney_table,
+    report_table,
     runs_table,
     solved_table,
     tasks_table,
@@ -56,8 +58,6 @@ from .tables import (
 __all__ = [
     "BUDGET_AXIS",
     "KEY_FIGURES",
-    "LATEX_ESCAPES",
-    "LATEX_SPECIAL",
     "PAPER_DESCRIPTORS",
     "PAPER_METHODS",
     "PAPER_TABLES",
@@ -68,12 +68,12 @@ __all__ = [
     "ReportError",
     "Run",
     "Study",
-    "Table",
     "Task",
     "best_table",
     "corrected_qd_score",
     "corrected_table",
     "build_tasks",
+    "cell_text",
     "discover",
     "finished",
     "key_figures",
@@ -85,13 +85,16 @@ __all__ = [
     "markdown",
     "method_label",
     "on_common_grid",
+    "numeric",
     "paper_method",
     "read_metrics",
     "read_run",
+    "report_table",
     "runs_table",
     "scaled_best",
     "solved_table",
     "tasks_table",
+    "texts",
     "unfinished",
     "versus_table",
     "write_figures",
@@ -154,14 +157,15 @@ def write_report(
             "",
         ]
 
-    def section(table: Table) -> list[str]:
-        files = f"[CSV](tables/{table.name}.csv), [LaTeX](tables/{table.name}.tex)"
+    def section(table: pd.DataFrame) -> list[str]:
+        name = table.attrs["name"]
+        files = f"[CSV](tables/{name}.csv), [LaTeX](tables/{name}.tex)"
         return [
-            f"## {table.title}",
+            f"## {table.attrs['title']}",
             "",
-            table.note,
+            table.attrs["note"],
             "",
-            markdown(table) if table.rows else "(none)",
+            markdown(table) if len(table) else "(none)",
             "",
             files,
             "",

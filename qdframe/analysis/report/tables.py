@@ -1,14 +1,14 @@
-"""The report's tables: the `Table` type and its builders, the paper's tables 1, 2 and 3, the
+"""The report's tables as DataFrames (`report_table`): the paper's tables 1, 2 and 3, the
 Mann-Whitney U tests, the tasks and runs read, and a study beside a baseline study."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
 from typing import Any, cast
 
 import numpy as np
+import pandas as pd
 from scipy.stats import mannwhitneyu
 
 from ..plots import SIGNIFICANCE_LEVELS
@@ -19,41 +19,25 @@ Cell = float | int | str | None
 """A table cell: a number, text (``""`` where there is nothing to compare), or ``None`` for n/a."""
 
 
-@dataclass(frozen=True)
-class Table:
-    """A table for ``report.md``, ``tables/<name>.csv`` and ``tables/<name>.tex``.
+def report_table(
+    name: str,
+    title: str,
+    columns: Sequence[str],
+    rows: Sequence[Sequence[Cell]],
+    formats: Mapping[str, str] | None = None,
+    note: str = "",
+) -> pd.DataFrame:
+    """A table for ``report.md``, ``tables/<name>.csv`` and ``tables/<name>.tex``: a DataFrame of the cells.
 
-    Cells keep full precision (the CSV file); ``formats`` gives the format of a
-    column's numbers in Markdown and LaTeX (where not given ``.2f``, and ``+.2f``
-    for a ``(diff)`` column); ``note`` says in ``report.md`` what the numbers are.
+    Cells keep their Python values at full precision (object columns: a column may
+    mix numbers and text); ``attrs`` holds the ``name``, ``title``, ``note`` (what the
+    numbers are, in ``report.md``) and ``formats``, the format of a column's numbers
+    in Markdown and LaTeX (where not given ``.2f``, and ``+.2f`` for a ``(diff)``
+    column), which `qdframe.analysis.report.rendering` reads.
     """
-
-    name: str
-    title: str
-    columns: tuple[str, ...]
-    rows: tuple[tuple[Cell, ...], ...]
-    formats: Mapping[str, str] = field(default_factory=dict)
-    note: str = ""
-
-    def texts(self) -> list[list[str]]:
-        """The cells as Markdown and LaTeX show them: formatted numbers, ``n/a`` for none."""
-        return [
-            [self._text(cell, column) for cell, column in zip(row, self.columns, strict=True)]
-            for row in self.rows
-        ]
-
-    def _text(self, cell: Cell, column: str) -> str:
-        if isinstance(cell, str):
-            return cell
-        if cell is None or (isinstance(cell, float) and math.isnan(cell)):
-            return "n/a"
-        if isinstance(cell, int):
-            return str(cell)
-        return format(cell, self.formats.get(column, "+.2f" if column.endswith("(diff)") else ".2f"))
-
-    def numeric(self, column: int) -> bool:
-        """Whether a column holds numbers (right-aligned)."""
-        return any(isinstance(row[column], int | float) for row in self.rows)
+    table = pd.DataFrame([list(row) for row in rows], columns=list(columns), dtype=object)
+    table.attrs = {"name": name, "title": title, "note": note, "formats": dict(formats or {})}
+    return table
 
 
 def _minus(ours: Cell, theirs: Cell) -> Cell:
@@ -78,7 +62,7 @@ def _paper_entry(table: Mapping[str, Any], mapped: str | None, task: Task) -> An
     return "" if mapped is None else table[mapped][task.paper_name]
 
 
-def solved_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
+def solved_table(study: Study, paper: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """Table 1: per method and task, ``k/N``: ``k`` of the ``N`` runs reached the solved threshold.
 
     Beside the paper, the difference is the share of runs solved minus the
@@ -100,7 +84,7 @@ def solved_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
                 row += [f"{theirs}/{paper['runs']}", 100 * (solved / len(runs) - theirs / paper["runs"])]
         rows.append(tuple(row))
     columns = _per_task_columns(study, paper, "diff, pp")
-    return Table(
+    return report_table(
         "solved",
         "Table 1: runs solved (best fitness at least the task's solved threshold)",
         columns,
@@ -112,7 +96,7 @@ def solved_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
     )
 
 
-def best_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
+def best_table(study: Study, paper: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """Table 2: per method and task, the best fitness of all its runs."""
     rows = []
     for method in study.methods:
@@ -125,7 +109,7 @@ def best_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
                 theirs = _paper_entry(paper["best"], study.paper_methods[method], task)
                 row += [theirs, _minus(best, theirs) if theirs != "" else ""]
         rows.append(tuple(row))
-    return Table(
+    return report_table(
         "best",
         "Table 2: best fitness over all runs",
         _per_task_columns(study, paper, "diff"),
@@ -158,7 +142,7 @@ def key_figures(runs: Sequence[Run]) -> list[float]:
     ]
 
 
-def key_figures_table(study: Study, paper: Mapping[str, Any] | None = None) -> Table:
+def key_figures_table(study: Study, paper: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """Table 3: per task and method, the runs' `key_figures`; beside the paper, its method's too."""
     columns = ["task", "method", "runs"]
     if paper is not None:
@@ -180,7 +164,7 @@ def key_figures_table(study: Study, paper: Mapping[str, Any] | None = None) -> T
             for i, value in enumerate(ours):
                 row += [value, "", ""] if theirs is None else [value, theirs[i], _minus(value, theirs[i])]
             rows.append(tuple(row))
-    return Table(
+    return report_table(
         "key_figures",
         "Table 3: key figures at the end of the runs, means over runs",
         tuple(columns),
@@ -191,7 +175,7 @@ def key_figures_table(study: Study, paper: Mapping[str, Any] | None = None) -> T
     )
 
 
-def corrected_table(study: Study) -> Table:
+def corrected_table(study: Study) -> pd.DataFrame:
     """Per task and method, the ordinary figures beside the corrected ones of its re-evaluated runs.
 
     Only runs that ``qdframe reevaluate`` went over count (``runs``); solved counts
@@ -239,7 +223,7 @@ def corrected_table(study: Study) -> Table:
                 )
             )
     times = sorted({int(run.corrected["times"]) for run in study.runs if run.corrected is not None})
-    return Table(
+    return report_table(
         "corrected",
         "Corrected metrics: every final elite re-evaluated",
         columns,
@@ -303,14 +287,14 @@ def mann_whitney_table(
     measure: Callable[[Run], float | None] = best_fitness,
     name: str = "mann_whitney",
     what: str = "the runs' best fitness",
-) -> Table:
+) -> pd.DataFrame:
     """The pairwise tests of `mann_whitney` of ``what`` (``measure``) with sample sizes and stars."""
     rows = tuple(
         (task, first, second, runs_a, runs_b, u, p, _stars(p))
         for task, pairs in mann_whitney(study, measure).items()
         for first, second, runs_a, runs_b, u, p in pairs
     )
-    return Table(
+    return report_table(
         name,
         f"Mann-Whitney U tests of {what} (two-sided)",
         ("task", "method a", "method b", "runs a", "runs b", "U", "p", "significance"),
@@ -321,7 +305,7 @@ def mann_whitney_table(
     )
 
 
-def tasks_table(study: Study) -> Table:
+def tasks_table(study: Study) -> pd.DataFrame:
     """The tasks read: the paper's name, solved threshold, QD-score offset, methods and runs."""
     rows = tuple(
         (
@@ -334,7 +318,7 @@ def tasks_table(study: Study) -> Table:
         )
         for name, task in study.tasks.items()
     )
-    return Table(
+    return report_table(
         "tasks",
         "Tasks",
         ("task", "paper task", "solved threshold", "QD-score offset", "methods", "runs"),
@@ -345,7 +329,7 @@ def tasks_table(study: Study) -> Table:
     )
 
 
-def runs_table(study: Study) -> Table:
+def runs_table(study: Study) -> pd.DataFrame:
     """Every run read: labels, seed, algorithm, last row, best fitness, whether solved, directory."""
     rows = tuple(
         (
@@ -362,7 +346,7 @@ def runs_table(study: Study) -> Table:
         )
         for run in study.runs
     )
-    return Table(
+    return report_table(
         "runs",
         "Runs read",
         (
@@ -390,7 +374,7 @@ def _median(values: Sequence[float]) -> float:
     return float(np.median(present)) if present else math.nan
 
 
-def versus_table(study: Study, baseline: Study, pairs: Sequence[tuple[str, str]]) -> Table:
+def versus_table(study: Study, baseline: Study, pairs: Sequence[tuple[str, str]]) -> pd.DataFrame:
     """Each ``(method, baseline method)`` pair on every task both ran, side by side.
 
     Per side: runs solved, the median of the runs' best fitness, mean final
@@ -423,7 +407,7 @@ def versus_table(study: Study, baseline: Study, pairs: Sequence[tuple[str, str]]
             p = float(test.pvalue)
             rows.append((name, method, other, *interleaved, float(test.statistic), p, _stars(p)))
     figures = ("solved", "median best", "coverage (%)", "first solved")
-    return Table(
+    return report_table(
         "versus",
         "Beside the baseline study, method by method",
         (
