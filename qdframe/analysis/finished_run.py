@@ -20,14 +20,16 @@ from typing import Literal
 
 import jax
 import numpy as np
+import pandas as pd
 from brax.envs.base import State
 from pydantic import ValidationError
 
 from ..core.errors import UserError
-from ..core.protocols import Archive, Env, Scorer
+from ..core.protocols import Archive, Scorer, Task
 from ..core.types import Genotypes, Rollout
 from ..engine import outputs
 from ..engine.archive_io import load_archive
+from ..engine.archive_table import archive_table
 from ..engine.assembly import assemble
 from ..engine.plots import plot_arena
 from ..engine.reevaluation import REEVALUATION_FILE, REEVALUATIONS, reevaluate
@@ -75,7 +77,7 @@ class FinishedRun:
 
     directory: Path
     experiment: Experiment
-    env: Env
+    env: Task
     scorer: Scorer
     archive: Archive | None
     metrics: dict[str, np.ndarray]
@@ -98,6 +100,10 @@ class FinishedRun:
                 f"cell {choice} is empty: {held.size} of the {filled.size} cells hold an elite ({shown})"
             )
         return choice
+
+    def data(self, *, genotypes: bool = False) -> pd.DataFrame:
+        """The archive as a table, one row per elite (`qdframe.engine.archive_table.archive_table`)."""
+        return archive_table(self._archive(), genotypes=genotypes)
 
     def replay(self, choice: EliteChoice = "best") -> ReplayedElite:
         """Roll the elite of ``choice`` out again with the run's scorer (`qdframe.engine.outputs.replay`).

@@ -17,6 +17,7 @@ from ..core.errors import UserError
 from ..core.spaces import Box
 from ..core.types import Fitness, Genotypes, Key, Rollout, policy_keys, population_size
 from .archive_io import save_archive
+from .archive_table import save_archive_table
 from .checkpoint import checkpoints
 from .distributed import barrier, is_writer, local
 from .plots import plot_archive, plot_arena, plot_progress
@@ -89,7 +90,8 @@ def _check_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> b
 def write_results(
     out: Path, env: Task, algorithm: MAPElites, state: QDState, history: dict, batch_size: int
 ) -> None:
-    """``archive.npz``, ``progress.png``, ``archive.png`` (2-d boxes) and ``arena.png`` (a floor plan).
+    """``archive.npz``, ``archive.parquet`` (the elites as a table: `archive_table`), ``progress.png``,
+    ``archive.png`` (2-d boxes) and ``arena.png`` (a floor plan).
 
     Every process of a run calls it; only the writer writes, from its own copy
     of the state (elites are replayed on its devices alone).
@@ -98,6 +100,7 @@ def write_results(
     if not is_writer():
         return
     save_archive(out / "archive.npz", state.archive)
+    save_archive_table(out / "archive.parquet", state.archive)
     plot_progress(history, env.facts.solved_threshold, out / "progress.png")
     space = algorithm.descriptor.space
     if isinstance(space, Box) and space.size == 2:

@@ -1,4 +1,5 @@
-"""Arguments several commands take, declared once: compile cache, several hosts, ``--quiet``, run folders.
+"""Arguments several commands take, declared once: compile cache, several hosts, ``--quiet``, run folders,
+an output file that is not overwritten unasked.
 
 What the compile-cache and several-hosts options ask for is done by
 `qdframe.app.cli.main` (`use_compile_cache`, `join_processes`) for every command
@@ -11,6 +12,7 @@ import argparse
 import os
 from pathlib import Path
 
+from ...core.errors import UserError
 from ...engine.distributed import initialize
 
 COMPILE_CACHE = Path(os.environ.get("QDFRAME_COMPILE_CACHE", Path.home() / ".cache" / "qdframe" / "compiled"))
@@ -78,3 +80,21 @@ def run_directories(command: argparse.ArgumentParser) -> None:
     command.add_argument(
         "directories", nargs="+", metavar="DIR", help="directories searched (recursively) for runs"
     )
+
+
+class ExistingOutputError(FileExistsError, UserError):
+    """An output file exists and ``--overwrite`` was not given."""
+
+
+def output_file_options(command: argparse.ArgumentParser, default: str) -> None:
+    """``--out FILE`` (``default`` says where it goes without) and ``--overwrite``."""
+    command.add_argument("--out", default=None, metavar="FILE", help=f"the file (default: {default})")
+    command.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
+
+
+def output_file(arguments: argparse.Namespace, default: Path) -> Path:
+    """``--out`` or ``default``; an `ExistingOutputError` where it exists and ``--overwrite`` is not given."""
+    out = Path(arguments.out) if arguments.out else default
+    if out.exists() and not arguments.overwrite:
+        raise ExistingOutputError(f"{out} exists: pass --overwrite to replace it, or --out another file")
+    return out
