@@ -7,11 +7,11 @@ import sys
 
 from ..core.errors import UserError
 from ..engine.devices import expose_cpu_cores
-from .commands import export, listing, reevaluate, report, run, show, study
+from .commands import export, listing, plot, reevaluate, report, run, show, study
 from .commands.options import join_processes, use_compile_cache
 from .errors import InvalidFile
 
-COMMANDS = (run, study, listing, report, reevaluate, show, export)
+COMMANDS = (run, study, listing, report, reevaluate, show, export, plot)
 """The subcommands, in the order ``qdframe --help`` lists them (each one's shape: `qdframe.app.commands`)."""
 
 

@@ -4,7 +4,7 @@ Occupancy bins and snapshots both live in that cube; the paper (section 4.1)
 casts the unbounded observation components with ``tanh`` for both CVT
 descriptors. A task declares its bounds (``Env.observation_bounds``,
 ``Env.action_bounds``, ``-inf`` / ``inf`` where unbounded), and ``squash`` says
-what happens to each coordinate.
+what happens to each coordinate; `from_cube` takes points of the cube back (for pictures).
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Literal, TypeAlias
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from ..core.types import Bounds
@@ -42,6 +43,27 @@ def to_cube(
     half_width = jnp.where(bounded, (high - low) / 2, 1.0)
     affine = jnp.clip((points - centre[None, :]) / half_width[None, :], -1.0, 1.0)
     return jnp.where(bounded[None, :], affine, jnp.tanh(points))
+
+
+def from_cube(
+    points: Float[np.ndarray, "point dim"],
+    low: Float[np.ndarray, " dim"],
+    high: Float[np.ndarray, " dim"],
+    squash: Squash,
+) -> Float[np.ndarray, "point dim"]:
+    """Points of the occupancy bins' cube back in the task's units: the inverse of `to_cube`.
+
+    ``low`` and ``high`` are the task's bounds of the coordinates (``-inf`` / ``inf``
+    where unbounded); under ``unbounded`` a bounded coordinate goes back affinely
+    onto ``[low, high]`` and the others through ``arctanh``, under ``all`` every
+    one through ``arctanh``, under ``none`` none (the bins hold raw coordinates).
+    """
+    if squash == "none":
+        return points
+    bounded = np.isfinite(low) & np.isfinite(high) & (squash == "unbounded")
+    low, high = np.where(bounded, low, -1.0), np.where(bounded, high, 1.0)  # no inf - inf
+    affine = (low + high) / 2 + points * (high - low) / 2
+    return np.where(bounded, affine, np.arctanh(np.where(bounded, 0.0, points)))
 
 
 def checked_bounds(low: tuple[float, ...], high: tuple[float, ...], size: int, what: str) -> Bounds:

@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
@@ -49,35 +50,27 @@ def plot_arena(
     """The arena from above: walls, goal, every elite's path (grey) and the best (red)."""
     figure = Figure(figsize=(5.5, 5.5), layout="constrained")
     axes = figure.subplots()
-    x_min, x_max, y_min, y_max = layout.bounds
     for trajectory in paths:
         axes.plot(trajectory[:, 0], trajectory[:, 1], color="0.55", alpha=0.35, linewidth=0.7)
     if paths:
         axes.plot(paths[best][:, 0], paths[best][:, 1], color="tab:red", linewidth=2.0, label=best_label)
         axes.plot(*paths[best][-1], "o", color="tab:red")
+    draw_layout(axes, layout)
+    axes.set(title=title or f"paths of {len(paths)} elites")
+    axes.legend(loc="lower right")
+    figure.savefig(path, dpi=120)
+
+
+def draw_layout(axes: Axes, layout: Layout) -> None:
+    """The floor plan on ``axes``: its walls (black), its goal (green) and its bounds as the limits."""
+    x_min, x_max, y_min, y_max = layout.bounds
     for wx0, wx1, wy0, wy1 in layout.walls:
         axes.add_patch(Rectangle((wx0, wy0), wx1 - wx0, max(wy1 - wy0, 0.012), color="black"))
     if layout.goal is not None:
         half = layout.goal_size / 2
-        gx, gy = layout.goal
-        axes.add_patch(
-            Rectangle(
-                (gx - half, gy - half),
-                2 * half,
-                2 * half,
-                color="tab:green",
-                alpha=0.6,
-                label="goal",
-            )
-        )
-    axes.set(
-        xlim=(x_min, x_max),
-        ylim=(y_min, y_max),
-        aspect="equal",
-        title=title or f"paths of {len(paths)} elites",
-    )
-    axes.legend(loc="lower right")
-    figure.savefig(path, dpi=120)
+        corner = (layout.goal[0] - half, layout.goal[1] - half)
+        axes.add_patch(Rectangle(corner, 2 * half, 2 * half, color="tab:green", alpha=0.6, label="goal"))
+    axes.set(xlim=(x_min, x_max), ylim=(y_min, y_max), aspect="equal")
 
 
 def plot_archive(
