@@ -11,7 +11,7 @@ ARGS ?=
 # programs stay in one process.
 WORKERS ?= 2
 PYTEST := $(BIN)/python -m pytest -n $(WORKERS) --dist loadfile
-LINTED := qdframe tests benchmarks plugins scripts
+LINTED := qdframe tests benchmarks plugins scripts docs/notebooks
 
 .PHONY: run test test-fast test-all test-extras docs docs-shots bench check-lock lock clean
 
@@ -46,7 +46,7 @@ EXTRAS_LOCK := constraints-extras.txt
 $(EXTRAS)/bin/qdframe: pyproject.toml $(LOCK) $(EXTRAS_LOCK)
 	$(PYTHON) -m venv $(EXTRAS)
 	$(EXTRAS)/bin/python -m pip install --quiet -c $(LOCK) -c $(EXTRAS_LOCK) --upgrade pip
-	$(EXTRAS)/bin/python -m pip install --quiet -c $(LOCK) -c $(EXTRAS_LOCK) -e ".[dev,playground]"
+	$(EXTRAS)/bin/python -m pip install --quiet -c $(LOCK) -c $(EXTRAS_LOCK) -e ".[dev,playground,ribs]"
 	touch $@
 
 test-extras: $(EXTRAS)/bin/qdframe

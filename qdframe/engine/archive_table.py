@@ -15,13 +15,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import equinox as eqx
 import jax
 import numpy as np
 import pandas as pd
 from jax.flatten_util import ravel_pytree
-from jaxtyping import Float
+from jaxtyping import Array, Float
 
 from ..core.protocols import Archive
+from ..core.types import Genotypes
 
 
 def archive_table(archive: Archive, *, genotypes: bool = False) -> pd.DataFrame:
@@ -44,9 +46,14 @@ def archive_table(archive: Archive, *, genotypes: bool = False) -> pd.DataFrame:
         name = "extra_" + "_".join(str(getattr(part, "key", getattr(part, "idx", part))) for part in path)
         columns |= _numbered(name, np.asarray(leaf)[niches].reshape(niches.size, -1))
     if genotypes:
-        flat = jax.vmap(lambda row: ravel_pytree(row)[0])(archive.genotypes)
-        columns |= _numbered("genotype", np.asarray(flat)[niches])
+        columns |= _numbered("genotype", np.asarray(flat_genotypes(archive.genotypes))[niches])
     return pd.DataFrame(columns, index=pd.Index(niches, name="niche"))
+
+
+def flat_genotypes(genotypes: Genotypes) -> Float[Array, "niche genotype"]:
+    """Each row's genotype as one vector: its arrays flattened as ``ravel_pytree`` does (QDax's layout)."""
+    arrays = eqx.filter(genotypes, eqx.is_array)
+    return jax.vmap(lambda row: ravel_pytree(row)[0])(arrays)
 
 
 def archive_of_elites(archive: Archive) -> Archive:
@@ -63,9 +70,10 @@ def niche_centres(archive: Archive) -> Float[np.ndarray, "niche descriptor"] | N
     cells = getattr(elites, "cells", None)
     if cells is None:
         return None
-    low, high = np.asarray(elites.low), np.asarray(elites.high)
+    low, high = np.asarray(elites.low, np.float64), np.asarray(elites.high, np.float64)
     grid = np.stack(np.unravel_index(np.arange(int(np.prod(cells))), cells), axis=1)
-    return low + (grid + 0.5) * (high - low) / np.asarray(cells)
+    centres = low + (grid + 0.5) * (high - low) / np.asarray(cells)  # in float64, then the archive's dtype
+    return centres.astype(np.asarray(elites.low).dtype)
 
 
 def save_archive_table(path: str | Path, archive: Archive) -> None:
