@@ -27,8 +27,14 @@ extra_css:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Tutorials:
+      - "A first run in Python": notebooks/first-run.py
+      - "A descriptor of your own, as a plugin": notebooks/own-descriptor.py
+      - "Reading a study": notebooks/reading-a-study.py
   - How-to:
       - Inspect a run: inspecting.md
+      - Draw an archive: pictures.md
+      - "Score an archive, convert it for pyribs and QDax": scores-and-formats.md
       - Run a study: studies.md
       - Make a report: reports.md
       - "Evaluate offspring yourself: ask and tell": ask-tell.md
@@ -60,7 +66,9 @@ nav:
           - Replay buffer: api/replay.md
           - Archive files: api/archive-io.md
           - Finished runs: api/finished-run.md
+          - "Scores and peers' formats": api/scores.md
           - Plots: api/plots.md
+          - Archive pictures: api/archive-plots.md
           - CLI & run: api/cli.md
           - Multi-seed summaries: api/summary.md
           - Reports: api/report.md
@@ -101,6 +109,13 @@ markdown_extensions:
 
 plugins:
   - search
+  # The tutorials are kept as text (jupytext's percent format) and run as the site is built,
+  # so a notebook that breaks fails the strict build (`make docs`, which CI runs).
+  - mkdocs-jupyter:
+      include: ["notebooks/*.py"]
+      execute: true
+      allow_errors: false
+      include_source: true
   - mkdocstrings:
       default_handler: python
       handlers:
