@@ -4,8 +4,9 @@ A run directory holds checkpoints, genotypes and pictures, tens of megabytes tha
 live on the machine that ran it. Its record is a directory of its own, small
 enough for a repository: ``config.json`` and ``metrics.csv`` as the run wrote
 them (the last row is the run's summary), the re-evaluated metrics where
-``qdframe reevaluate`` ran, and `RECORD_FILE` with the final archive's elites
-(their niches, fitness and descriptors; no genotypes). `qdframe report` reads a
+``qdframe reevaluate`` ran, the final scores where the run wrote them, and
+`RECORD_FILE` with the final archive's elites (their niches, fitness and
+descriptors; no genotypes). `qdframe report` reads a
 record as it reads a run, and `qdframe study` counts a run whose record exists as
 finished, so a study goes on from its committed records on a fresh machine.
 """
@@ -20,12 +21,13 @@ from jaxtyping import Float, Int
 
 from ..core.errors import UserError
 from ..engine.reevaluation import REEVALUATION_FILE
+from ..engine.scores import SCORES_FILE
 
 RECORD_FILE = "elites.npz"
 """The record's final elites: ``niche`` (int32), ``fitness`` (float32), ``descriptors`` (float32)."""
 
-COPIED = ("config.json", "metrics.csv", REEVALUATION_FILE)
-"""The run's files a record keeps as they are (the last only where the run has it)."""
+COPIED = ("config.json", "metrics.csv", REEVALUATION_FILE, SCORES_FILE)
+"""The run's files a record keeps as they are (the last two only where the run has them)."""
 
 
 class RecordError(ValueError, UserError):

@@ -143,13 +143,17 @@ class TaskFacts(NamedTuple):
     ``fitness_offset`` is subtracted from each elite's fitness in the QD score, so
     that filled niches count positively; ``position_bounds`` is the box of the
     ``position`` extra (the custom descriptor's), ``None`` for a task that records
-    none; ``layout`` is the floor plan for plots, ``None`` for none.
+    none; ``layout`` is the floor plan for plots, ``None`` for none. ``fitness_max``
+    is the best fitness the task allows where it has one (Point-Maze's 0, a
+    normalised function's 100), ``None`` where it is open: with the offset as the
+    floor, it normalises the CQD score (`qdframe.engine.scores`).
     """
 
     solved_threshold: float
     fitness_offset: float
     position_bounds: Bounds | None = None
     layout: Layout | None = None
+    fitness_max: float | None = None
 
 
 AddStatus: TypeAlias = Int[Array, " batch"]

@@ -21,6 +21,7 @@ from .archive_table import save_archive_table
 from .checkpoint import checkpoints
 from .distributed import barrier, is_writer, local
 from .plots import plot_archive, plot_arena, plot_progress
+from .scores import SCORES_FILE, run_scores
 
 if TYPE_CHECKING:
     from ..core.protocols import Archive, Env, Scorer, Task
@@ -90,8 +91,8 @@ def _check_output(experiment: Experiment, *, resume: bool, overwrite: bool) -> b
 def write_results(
     out: Path, env: Task, algorithm: MAPElites, state: QDState, history: dict, batch_size: int
 ) -> None:
-    """``archive.npz``, ``archive.parquet`` (the elites as a table: `archive_table`), ``progress.png``,
-    ``archive.png`` (2-d boxes) and ``arena.png`` (a floor plan).
+    """``archive.npz``, ``archive.parquet`` (the elites as a table: `archive_table`), ``scores.json``
+    (`run_scores`), ``progress.png``, ``archive.png`` (2-d boxes) and ``arena.png`` (a floor plan).
 
     Every process of a run calls it; only the writer writes, from its own copy
     of the state (elites are replayed on its devices alone).
@@ -101,6 +102,8 @@ def write_results(
         return
     save_archive(out / "archive.npz", state.archive)
     save_archive_table(out / "archive.parquet", state.archive)
+    scores = run_scores(state.archive, algorithm.descriptor.space, env.facts, key=jax.random.key(0))
+    (out / SCORES_FILE).write_text(json.dumps(scores, indent=2) + "\n")
     plot_progress(history, env.facts.solved_threshold, out / "progress.png")
     space = algorithm.descriptor.space
     if isinstance(space, Box) and space.size == 2:

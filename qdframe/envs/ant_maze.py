@@ -59,11 +59,13 @@ class AntMaze(AbstractAntArena):
     @property
     def facts(self) -> TaskFacts:
         """Solved from -4 (ended within 4 units of the target), the paper's QD-score offset -55.05,
-        positions in the maze [-5, 40]^2, walls and target seen from above."""
+        the best fitness 0 (on the target), positions in the maze [-5, 40]^2, walls and target
+        seen from above."""
         return TaskFacts(
             solved_threshold=-4.0,
             fitness_offset=-55.05,
             position_bounds=((-5.0, -5.0), (40.0, 40.0)),
+            fitness_max=0.0,
             layout=Layout(
                 bounds=(-5.5, 40.5, -5.5, 40.5),
                 walls=tuple(wall.rectangle() for wall in self.walls),

@@ -93,7 +93,7 @@ class ArchimedeanSpiral(eqx.Module):
         QD-score offset 0, QDax's ``qd_offset`` in its QD-suite runs: the QD score is the
         number of filled niches, as QDax's ``default_qd_metrics`` gives it.
         """
-        return TaskFacts(solved_threshold=1.0, fitness_offset=0.0)
+        return TaskFacts(solved_threshold=1.0, fitness_offset=0.0, fitness_max=1.0)
 
     def arc_length(self, angle: Float[Array, " batch"]) -> Float[Array, " batch"]:
         """``amplitude / 2 * (theta sqrt(1 + theta^2) + log(theta + sqrt(1 + theta^2)))``."""

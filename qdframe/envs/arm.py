@@ -44,8 +44,8 @@ class PlanarArm(eqx.Module):
     @property
     def facts(self) -> TaskFacts:
         """Solved from -0.001 (angles within a variance of 0.001 of each other); QD-score offset
-        ``-pi^2``, the lowest fitness: angles in ``[-pi, pi]`` vary by at most ``pi^2``."""
-        return TaskFacts(solved_threshold=-1e-3, fitness_offset=-(math.pi**2))
+        ``-pi^2``, the lowest fitness: angles in ``[-pi, pi]`` vary by at most ``pi^2``; the best is 0."""
+        return TaskFacts(solved_threshold=-1e-3, fitness_offset=-(math.pi**2), fitness_max=0.0)
 
     def evaluate(self, solutions: Float[Array, "batch solution"]) -> tuple[Fitness, Float[Array, "batch 2"]]:
         """Minus the angles' variance, and the hand's position."""

@@ -80,7 +80,7 @@ class DeceptiveEvolvability(eqx.Module):
         QD-score offset 0, QDax's ``qd_offset`` in its QD-suite runs: the QD score is the
         number of filled niches, as QDax's ``default_qd_metrics`` gives it.
         """
-        return TaskFacts(solved_threshold=1.0, fitness_offset=0.0)
+        return TaskFacts(solved_threshold=1.0, fitness_offset=0.0, fitness_max=1.0)
 
     def density(
         self, points: Float[Array, "batch solution"], mu: tuple[float, ...], sigma: float

@@ -52,8 +52,8 @@ class LinearProjection(eqx.Module):
     @property
     def facts(self) -> TaskFacts:
         """Solved within 0.1% of the optimum's normalised score (99.9); QD-score offset 0, the worst
-        corner's score: the QD score sums normalised scores (pyribs' convention)."""
-        return TaskFacts(solved_threshold=99.9, fitness_offset=0.0)
+        corner's score: the QD score sums normalised scores (pyribs' convention); the best is 100."""
+        return TaskFacts(solved_threshold=99.9, fitness_offset=0.0, fitness_max=100.0)
 
     def evaluate(self, solutions: Float[Array, "batch solution"]) -> tuple[Fitness, Float[Array, "batch 2"]]:
         """Normalised fitness and the two projected measures of each solution."""

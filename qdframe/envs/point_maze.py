@@ -97,11 +97,13 @@ class PointMaze(eqx.Module, BraxEnv):
     @property
     def facts(self) -> TaskFacts:
         """Solved from -30 (the best fitness of a policy that passed both walls), the paper's
-        QD-score offset -444.81, positions in the arena [-1, 1]^2, walls and goal for plots."""
+        QD-score offset -444.81, the best fitness 0 (rewards are minus distances), positions in the
+        arena [-1, 1]^2, walls and goal for plots."""
         return TaskFacts(
             solved_threshold=-30.0,
             fitness_offset=-444.81,
             position_bounds=ARENA,
+            fitness_max=0.0,
             layout=Layout(bounds=(-1.0, 1.0, -1.0, 1.0), walls=WALLS, goal=GOAL, goal_size=GOAL_SIZE),
         )
 

@@ -68,7 +68,7 @@ class SelfSimilarFunction(eqx.Module):
         QD-score offset 0, QDax's ``qd_offset`` in its QD-suite runs: the QD score is the
         number of filled niches, as QDax's ``default_qd_metrics`` gives it.
         """
-        return TaskFacts(solved_threshold=1.0, fitness_offset=0.0)
+        return TaskFacts(solved_threshold=1.0, fitness_offset=0.0, fitness_max=1.0)
 
     def ring(self, norm: Float[Array, " batch"]) -> Float[Array, " batch"]:
         """The first ring whose plateau ends at or beyond ``norm``, as a float.

@@ -1,4 +1,4 @@
-"""Record pyribs 0.12's scores of a small archive for qdframe's test of `qdframe.analysis.scores`.
+"""Record pyribs 0.12's scores of a small archive for qdframe's test of `qdframe.engine.scores`.
 
 Run with a Python that has ribs 0.12 (``make test-extras`` builds ``.venv-extras`` with it),
 from the repository root:

@@ -50,6 +50,7 @@ from .tables import (
     mann_whitney_table,
     report_table,
     runs_table,
+    scores_table,
     solved_table,
     tasks_table,
     versus_table,
@@ -92,6 +93,7 @@ __all__ = [
     "report_table",
     "runs_table",
     "scaled_best",
+    "scores_table",
     "solved_table",
     "tasks_table",
     "texts",
@@ -134,6 +136,8 @@ def write_report(
         results.append(
             mann_whitney_table(study, corrected_qd_score, "mann_whitney_corrected", "the corrected QD score")
         )
+    if any(run.scores is not None for run in study.runs):
+        results.append(scores_table(study))
     if baseline is not None:
         shared = [(method, method) for method in study.methods if method in baseline.methods]
         results.append(versus_table(study, baseline, [*shared, *(p for p in pairs if p not in shared)]))

@@ -18,6 +18,7 @@ from ...core.config import AlgorithmConfig, EnvConfig
 from ...core.errors import UserError
 from ...core.registry import lookup
 from ...engine.reevaluation import REEVALUATION_FILE
+from ...engine.scores import SCORES_FILE
 from ..run_record import RECORD_FILE
 from .paper import PAPER_DESCRIPTORS, PAPER_METHODS, PAPER_TASKS
 
@@ -45,6 +46,8 @@ class Run:
     """Rollouts per policy (the scorer's ``repeats``): each generation's episodes, in batches."""
     corrected: dict[str, float] | None = field(default=None, repr=False)
     """Its re-evaluated elites' corrected metrics (`REEVALUATION_FILE`), if ``qdframe reevaluate`` ran."""
+    scores: dict[str, float | None] | None = field(default=None, repr=False)
+    """Its final archive's scores (`SCORES_FILE`: normalised QD score, CQD score), if the run wrote them."""
 
     @property
     def best_fitness(self) -> float:
@@ -152,6 +155,7 @@ def read_run(directory: Path) -> Run:
         metrics=read_metrics(directory / "metrics.csv"),
         repeats=int(config.get("scorer", {}).get("repeats", 1)),
         corrected=_corrected(directory / REEVALUATION_FILE),
+        scores=_scores(directory / SCORES_FILE),
     )
 
 
@@ -166,6 +170,21 @@ def _corrected(path: Path) -> dict[str, float] | None:
         raise ReportError(
             f"{path} holds no corrected metrics ({error!r}): run qdframe reevaluate again"
         ) from None
+
+
+def _scores(path: Path) -> dict[str, float | None] | None:
+    """The final scores in ``path``, or ``None`` where the run wrote none (older runs)."""
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+        return {name: None if record[name] is None else float(record[name]) for name in SCORES}
+    except (ValueError, KeyError, TypeError) as error:
+        raise ReportError(f"{path} holds no scores ({error!r})") from None
+
+
+SCORES = ("normalised_qd_score", "cqd_score")
+"""What a run's `SCORES_FILE` holds (`qdframe.engine.scores.run_scores`)."""
 
 
 CORRECTED = ("max_fitness", "mean_fitness", "qd_score", "coverage", "descriptor_spread", "times", "seed")

@@ -237,6 +237,36 @@ def corrected_table(study: Study) -> pd.DataFrame:
     )
 
 
+def scores_table(study: Study) -> pd.DataFrame:
+    """Per task and method, the means of its runs' final scores (`qdframe.engine.scores.run_scores`).
+
+    Only runs that wrote them count (``runs``); n/a where no run has a CQD score.
+    """
+    rows = []
+    for name in study.tasks:
+        for method in study.methods_of(name):
+            scores = [run.scores for run in study.runs_of(method, name) if run.scores is not None]
+            if not scores:
+                continue
+            means = []
+            for score in ("normalised_qd_score", "cqd_score"):
+                values = [s[score] for s in scores if s[score] is not None]
+                means.append(float(np.mean(values)) if values else None)
+            rows.append((name, method, len(scores), *means))
+    return report_table(
+        "scores",
+        "Scores the field reports: normalised QD score and CQD score",
+        ("task", "method", "runs", "normalised QD score", "CQD score"),
+        rows,
+        {"normalised QD score": ".4g", "CQD score": ".4g"},
+        "Means over the runs of their final archive's scores: the QD score over the number of niches "
+        "(pyribs' `norm_qd_score`), and the CQD score (Kent et al. 2022, as pyribs computes it) over 5 x "
+        "1000 targets uniform in the descriptor box and 5 penalties, the fitness normalised between the "
+        "task's QD-score offset and its best fitness; n/a where the task has no best fitness or the "
+        "descriptor no box of at most 16 coordinates.",
+    )
+
+
 def _stars(p: float) -> str:
     """``***``, ``**``, ``*`` below the `SIGNIFICANCE_LEVELS`, ``""`` above them."""
     return "*" * sum(p < level for level in SIGNIFICANCE_LEVELS)

@@ -1,10 +1,13 @@
 """The normalised QD and CQD scores against pyribs 0.12's own (tests/data/cqd_ribs.npz), and edge cases."""
 
+import csv
+import json
 import math
 import re
 from pathlib import Path
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -12,8 +15,24 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from qdframe.analysis.scores import CQDScore, ScoreInputError, cqd_score, normalised_qd_score
+from qdframe import Experiment
+from qdframe.analysis.report import Study, discover, read_metrics, write_report
+from qdframe.analysis.run_record import write_record
 from qdframe.archives import GridArchive
+from qdframe.core.spaces import Box, Simplex
+from qdframe.core.types import TaskFacts
+from qdframe.engine.scores import (
+    CQD_PENALTIES,
+    CQD_TARGETS,
+    SCORES_FILE,
+    CQDScore,
+    ScoreInputError,
+    cqd_score,
+    normalised_qd_score,
+    run_scores,
+)
+
+from tiny import TINY
 
 ROOT = Path(__file__).resolve().parents[2]
 RIBS = np.load(ROOT / "tests" / "data" / "cqd_ribs.npz")
@@ -193,3 +212,39 @@ def test_the_scores_example_of_the_docs_runs():
     exec(compile(code, "docs/scores-and-formats.md (scores)", "exec"), namespace)
     assert 0.0 < float(namespace["normalised"]) < -namespace["offset"]  # each niche adds at most -offset
     assert np.isfinite(float(namespace["cqd"].mean))
+
+
+@pytest.mark.slow
+def test_a_run_writes_its_scores_and_its_report_and_record_carry_them(tmp_path):
+    out = tmp_path / "runs" / "pointmaze-custom"
+    Experiment.model_validate(TINY | {"output_dir": str(out)}).run(progress=False)
+    scores = json.loads((out / SCORES_FILE).read_text())
+    metrics = read_metrics(out / "metrics.csv")
+    niches = TINY["archive"]["centroids"]
+    assert scores["normalised_qd_score"] == pytest.approx(metrics["qd_score"][-1] / niches, rel=1e-5)
+    # Point-Maze's fitness lies in [-444.81, 0]: each of the 5 x 1000 (target, penalty) terms in [-2, 0]
+    bound = CQD_TARGETS * CQD_PENALTIES
+    assert -2 * bound < scores["cqd_score"] < 0
+    write_record(out, tmp_path / "record" / "pointmaze-custom")
+    assert json.loads((tmp_path / "record" / "pointmaze-custom" / SCORES_FILE).read_text()) == scores
+    report = write_report(Study.of(discover([tmp_path / "record"])), tmp_path / "report")
+    assert "Scores the field reports" in report.read_text()
+    [row] = read_csv_rows(tmp_path / "report" / "tables" / "scores.csv")
+    assert float(row["normalised QD score"]) == pytest.approx(scores["normalised_qd_score"])
+
+
+def test_a_simplex_descriptor_or_an_open_fitness_has_no_cqd_score():
+    archive = GridArchive(jnp.zeros(2), jnp.ones(2), (4, 4), {"w": jnp.zeros(1)}, {})
+    archive, _, _ = archive.add({"w": jnp.ones((1, 1))}, jnp.asarray([0.5]), jnp.asarray([[0.2, 0.3]]))
+    box = Box(jnp.zeros(2), jnp.ones(2))
+    bounded = TaskFacts(solved_threshold=1.0, fitness_offset=0.0, fitness_max=1.0)
+    key = jax.random.key(0)
+    assert run_scores(archive, box, bounded, key=key)["cqd_score"] is not None
+    assert run_scores(archive, Simplex(2), bounded, key=key)["cqd_score"] is None
+    assert run_scores(archive, box, bounded._replace(fitness_max=None), key=key)["cqd_score"] is None
+    assert run_scores(archive, box, bounded, key=key)["normalised_qd_score"] == pytest.approx(0.5 / 16)
+
+
+def read_csv_rows(path):
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))

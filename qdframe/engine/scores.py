@@ -6,11 +6,13 @@ they score a finished run's archive, a QDax repertoire or any table of elites al
 and both follow pyribs 0.12 to its numbers (``tests/data/cqd_ribs.npz`` records
 pyribs' own). A row counts where it is filled and its fitness (and, for the CQD
 score, every descriptor coordinate) is finite: a NaN is never counted, whatever the
-mask says.
+mask says. `run_scores` scores a run's final archive at the settings every run uses,
+which each run writes as `SCORES_FILE` and the report reads.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -18,6 +20,20 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
 from ..core.errors import UserError
+from ..core.protocols import Archive
+from ..core.spaces import AbstractSpace, Box
+from ..core.types import Key, TaskFacts
+
+SCORES_FILE = "scores.json"
+"""Where a run writes its final archive's `run_scores`, in its directory."""
+
+CQD_ITERATIONS, CQD_TARGETS, CQD_PENALTIES = 5, 1000, 5
+"""The CQD score of a run: 5 sets of 1000 target points uniform in the descriptor box, 5 penalties
+in [0, 1]; the same for every run (the targets drawn from key 0), so that runs compare."""
+
+CQD_MAX_DIMENSIONS = 16
+"""The largest descriptor box a run's CQD score is computed on: its targets cover a box of a few
+dimensions; on a 501-bin occupancy simplex they would be meaningless (and its distances large)."""
 
 
 class ScoreInputError(ValueError, UserError):
@@ -125,3 +141,41 @@ def _penalties(penalties: int | Float[Array, " penalty"]) -> Float[Array, " pena
     if jnp.ndim(penalties) != 1:
         raise ScoreInputError(f"penalties has shape {jnp.shape(penalties)}; give a count or a 1-d array")
     return jnp.asarray(penalties)
+
+
+def run_scores(
+    archive: Archive, space: AbstractSpace, facts: TaskFacts, *, key: Key
+) -> dict[str, float | None]:
+    """A run's final scores: the normalised QD score, and the CQD score where it is defined.
+
+    The CQD score needs a bounded fitness (the task's offset as its floor, its
+    ``fitness_max`` as its ceiling) and a descriptor box of at most
+    `CQD_MAX_DIMENSIONS` coordinates; ``None`` otherwise. Its distances are
+    divided by the box's diagonal; its targets are drawn from ``key``.
+    """
+    fitness, filled = archive.fitness, archive.filled
+    scores: dict[str, float | None] = {
+        "normalised_qd_score": float(normalised_qd_score(fitness, filled, facts.fitness_offset)),
+        "cqd_score": None,
+    }
+    if facts.fitness_max is None or not isinstance(space, Box) or space.size > CQD_MAX_DIMENSIONS:
+        return scores
+    low, high = space.lower, space.upper
+    targets = jax.random.uniform(
+        key, (CQD_ITERATIONS, CQD_TARGETS, space.size), minval=low, maxval=high, dtype=fitness.dtype
+    )
+    diagonal = float(jnp.linalg.norm(high - low))
+    if not (math.isfinite(diagonal) and diagonal > 0.0):
+        return scores
+    cqd = cqd_score(
+        fitness,
+        archive.descriptors,
+        filled,
+        target_points=targets,
+        penalties=CQD_PENALTIES,
+        fitness_min=facts.fitness_offset,
+        fitness_max=facts.fitness_max,
+        distance_max=diagonal,
+    )
+    scores["cqd_score"] = float(cqd.mean)
+    return scores
