@@ -64,7 +64,7 @@ nav:
           - CVT utilities: api/cvt.md
           - Earth mover's distances: api/transport.md
           - Replay buffer: api/replay.md
-          - Archive files: api/archive-io.md
+          - Archive files and tables: api/archive-io.md
           - Finished runs: api/finished-run.md
           - "Scores and peers' formats": api/scores.md
           - Plots: api/plots.md

@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from ..core.errors import UserError
@@ -153,14 +154,18 @@ def run_scores(
     `CQD_MAX_DIMENSIONS` coordinates; ``None`` otherwise. Its distances are
     divided by the box's diagonal; its targets are drawn from ``key``.
     """
-    fitness, filled = archive.fitness, archive.filled
+    # On the host's default device: a seed-sharded archive's arrays span devices, and eager
+    # reductions over them would wait on cross-device collectives after the run.
+    fitness, descriptors, filled = (
+        jnp.asarray(np.asarray(leaf)) for leaf in (archive.fitness, archive.descriptors, archive.filled)
+    )
     scores: dict[str, float | None] = {
         "normalised_qd_score": float(normalised_qd_score(fitness, filled, facts.fitness_offset)),
         "cqd_score": None,
     }
     if facts.fitness_max is None or not isinstance(space, Box) or space.size > CQD_MAX_DIMENSIONS:
         return scores
-    low, high = space.lower, space.upper
+    low, high = jnp.asarray(np.asarray(space.lower)), jnp.asarray(np.asarray(space.upper))
     targets = jax.random.uniform(
         key, (CQD_ITERATIONS, CQD_TARGETS, space.size), minval=low, maxval=high, dtype=fitness.dtype
     )
@@ -169,7 +174,7 @@ def run_scores(
         return scores
     cqd = cqd_score(
         fitness,
-        archive.descriptors,
+        descriptors,
         filled,
         target_points=targets,
         penalties=CQD_PENALTIES,
