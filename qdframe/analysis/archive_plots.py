@@ -27,11 +27,11 @@ from scipy.spatial import QhullError, Voronoi
 
 from ..archives.cvt import CVTArchive
 from ..archives.grid import GridArchive
-from ..archives.threshold import ThresholdArchive
 from ..core.errors import UserError
 from ..core.protocols import Archive
 from ..core.types import Layout
 from ..descriptors._cube import from_cube
+from ..engine.archive_table import archive_of_elites
 from ..engine.plots import draw_layout
 from .finished_run import FinishedRun
 
@@ -335,18 +335,13 @@ def _elites_title(fitness: Float[np.ndarray, " niche"], archive: str) -> str:
     return f"{np.isfinite(fitness).sum()} elites in {fitness.size} {archive} cells"
 
 
-def _tessellation(archive: Archive) -> Archive:
-    """The archive whose niches a picture draws: a threshold archive's elites, else the archive itself."""
-    return archive.elites if isinstance(archive, ThresholdArchive) else archive
-
-
 def why_not(run: FinishedRun, kind: Kind) -> str | None:
     """Why ``kind`` does not fit ``run`` (``None``: it does); the reason names what the picture needs."""
     if kind == "curves":
         return None
     if run.archive is None:
         return f"a {run.experiment.algorithm.name} run keeps no archive"
-    niches = _tessellation(run.archive)
+    niches = archive_of_elites(run.archive)
     described = f"its {run.experiment.archive.name} archive"
     if kind == "grid-heatmap" and not isinstance(niches, GridArchive):
         return f"it needs a grid archive (or a threshold archive over one), and {described} is not one"
@@ -415,7 +410,7 @@ def plot_run(run: FinishedRun, kind: Kind, path: str | Path) -> None:
         plot_run_curves([run], path)
         return
     assert run.archive is not None  # why_not refuses a run without one
-    niches = _tessellation(run.archive)
+    niches = archive_of_elites(run.archive)
     fitness = np.asarray(niches.fitness)
     if kind == "grid-heatmap":
         plot_grid_heatmap(fitness, np.asarray(niches.low), np.asarray(niches.high), niches.cells, path)

@@ -29,12 +29,12 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, Float, Int
 
-from ..archives import CVTArchive, GridArchive, ThresholdArchive
+from ..archives import CVTArchive, GridArchive
 from ..core.errors import UserError
 from ..core.optional import Extra
 from ..core.protocols import Archive
 from ..core.types import Genotypes
-from ..engine.archive_table import flat_genotypes, niche_centres
+from ..engine.archive_table import archive_of_elites, flat_genotypes, niche_centres
 
 if TYPE_CHECKING:
     from ribs.archives import ArchiveBase
@@ -62,7 +62,7 @@ def tessellated(archive: Archive, peer: str) -> GridArchive | CVTArchive:
 
     ``peer`` names the format for the error message.
     """
-    elites = archive.elites if isinstance(archive, ThresholdArchive) else archive
+    elites = archive_of_elites(archive)
     if isinstance(elites, CVTArchive) and elites.transport is not None:
         raise PeerFormatError(
             f"this CVT archive finds niches by the earth mover's distance, {peer}'s by the Euclidean one, "

@@ -22,6 +22,7 @@ import pandas as pd
 from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, Float
 
+from ..archives.threshold import ThresholdArchive
 from ..core.protocols import Archive
 from ..core.types import Genotypes
 
@@ -58,7 +59,7 @@ def flat_genotypes(genotypes: Genotypes) -> Float[Array, "niche genotype"]:
 
 def archive_of_elites(archive: Archive) -> Archive:
     """The archive that holds the elites: CMA-MAE's threshold archive keeps them in ``elites``."""
-    return getattr(archive, "elites", archive)
+    return archive.elites if isinstance(archive, ThresholdArchive) else archive
 
 
 def niche_centres(archive: Archive) -> Float[np.ndarray, "niche descriptor"] | None:
